@@ -1,0 +1,35 @@
+# hyperarm: `make demo` runs the main job, `make test` the whole suite.
+# Both build .venv (CPython 3.12, the ROS 2 Jazzy wheels) on first use; later runs reuse it.
+
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PYTEST_ARGS ?=
+
+.PHONY: demo test bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml tools/find-python312
+	@py=$$(tools/find-python312) || exit 1; \
+	if [ ! -x $(PY) ] || ! $(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))'; then \
+	  rm -rf $(VENV) && $$py -m venv $(VENV) || exit 1; \
+	fi
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $@
+
+demo: $(STAMP)
+	$(VENV)/bin/hyperarm demo
+
+# pytest exits 5 when it collects nothing: a suite that ran no test is not green.
+test: $(STAMP)
+	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
+	exit $$rc
+
+bench: $(STAMP)
+	$(PY) bench/bench_offline.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,198 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""``hyperarm``: certify, simulate and demo the boundary-controlled continuum arm."""
+
+import argparse
+from datetime import datetime
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Sequence
+
+from hyperarm_sim.errors import ParameterError
+import numpy as np
+
+STABLE_PRESET = 'stable'
+
+DESCRIPTION = """\
+Simulate and control a planar hyper-redundant (continuum, tendon-driven) arm: the hyperbolic
+PDE I_rho q_tt = EI q_ss - b q_t + c q - h(q) driven by the tendon moment tau at the tip, under
+the boundary PD law (3.3) of the paper in docs/. PARAMS is a ROS 2 params file, or the name of
+a preset in params/ (paper_section4, describing_function, stable).
+
+examples:
+  hyperarm certify paper_section4            is the paper's closed loop stable? (it is not)
+  hyperarm certify stable --set k1=30 --json
+  hyperarm simulate stable --duration 20 --out runs/stable
+  hyperarm demo
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line, as every other error here is."""
+
+    def error(self, message: str) -> None:
+        """Print one line and exit 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a number of seconds (got {text!r})') from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be a finite number of seconds > 0 (got {text})')
+    return value
+
+
+def _add_params(parser: argparse.ArgumentParser, positional: bool = True) -> None:
+    if positional:
+        parser.add_argument('params', metavar='PARAMS',
+                            help='ROS params file, or preset name (e.g. stable)')
+    parser.add_argument('--set', dest='overrides', metavar='NAME=VALUE', action='append',
+                        default=[], help='override a parameter by its dotted name, e.g. '
+                        '--set grid.nodes=51 --set k1=20 (repeatable)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object instead')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the CLI's argument parser."""
+    parser = _Parser(prog='hyperarm', description=DESCRIPTION,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND',
+                                     parser_class=_Parser)
+
+    certify = commands.add_parser(
+        'certify', help='check the gain conditions and the full closed-loop spectrum',
+        description='Report stability three ways: Theorem 1 / Remark 2 as the paper states '
+        'them, the exact conditions of the output-error dynamics, and the spectrum of the '
+        'linearised, discretised closed loop (the only one that speaks for the shape q). '
+        'Exit status 0 either way; "stable" says whether the full loop is.')
+    _add_params(certify)
+
+    simulate = commands.add_parser(
+        'simulate', help='run the closed loop offline and summarise it',
+        description='Step the discretised PDE under the PD law (3.3) for --duration seconds.')
+    _add_params(simulate)
+    simulate.add_argument('--duration', type=_duration, required=True, metavar='T',
+                          help='simulated time [s]')
+    simulate.add_argument('--out', type=Path, metavar='DIR',
+                          help='write state_surface.png (Figure 6), error.png (Figure 7), '
+                          'moment.png and series.npz here')
+
+    demo = commands.add_parser(
+        'demo', help='the main job: the stable preset in closed loop, with figures',
+        description='Run the certified-stable preset in closed loop, print a summary and '
+        'write figures under runs/<timestamp>/.')
+    demo.add_argument('--preset', default=STABLE_PRESET, metavar='P',
+                      help=f'params file or preset name (default: {STABLE_PRESET})')
+    demo.add_argument('--duration', type=_duration, default=20.0, metavar='T',
+                      help='simulated time [s] (default: 20)')
+    demo.add_argument('--out', type=Path, metavar='DIR',
+                      help='where the figures go (default: runs/<timestamp>)')
+    _add_params(demo, positional=False)
+    return parser
+
+
+def _print_certificate(preset, certificate) -> None:
+    data = certificate.to_dict()
+    print(f'params: {preset.source}')
+    print(f'full closed loop: {"STABLE" if data["stable"] else "UNSTABLE"}  '
+          f'(spectral abscissa {data["spectral_abscissa"]:+.6g} 1/s, '
+          f'{data["unstable_modes"]} unstable eigenvalues of {2 * preset.grid.nodes})')
+    err = data['error_dynamics']
+    print(f'error dynamics e: {"stable" if err["stable"] else "unstable"}  '
+          f'(decay rate {err["rate"]:+.6g} 1/s)')
+    print('conditions:')
+    for c in data['conditions']:
+        print(f'  {"ok  " if c["holds"] else "FAIL"} {c["name"]:<16} margin {c["margin"]:+11.5g}'
+              f'   {c["equation"]}')
+    w = data['lyapunov_weights']
+    print(f'alpha, beta, gamma (searched): {w["alpha"]:.4g}, {w["beta"]:.4g}, {w["gamma"]:.4g}')
+    r = data['desired_equilibrium_residual']
+    print(f'q_d under tau_d: interior residual {r["interior_l2"]:.4g} N m/m, tip mismatch '
+          f'{r["tip_moment"]:+.4g} N m -> steady e {r["predicted_final_e"]:+.6g} predicted')
+
+
+def _write_outputs(out: Path, run) -> list[Path]:
+    from hyperarm_control import figures
+    out.mkdir(parents=True, exist_ok=True)
+    r, preset = run.result, run.preset
+    s = preset.grid.s
+    np.savez_compressed(out / 'series.npz', t=r.t, s=s, q=r.q, q_t=r.q_t, tau=r.tau, y=r.y,
+                        e=r.e, e_dot=run.e_dot, lyapunov=run.lyapunov,
+                        q_desired=preset.law.q_desired)
+    label = Path(preset.source).stem
+    return [
+        out / 'series.npz',
+        figures.state_surface(out / 'state_surface.png', r.t, s, r.q, preset.law.q_desired,
+                              f'q(t, s), {label}'),
+        figures.error_plot(out / 'error.png', r.t, r.e,
+                           run.certificate.equilibrium.closed_loop_final_e,
+                           f'tracking weighted error e(t), {label}'),
+        figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}'),
+    ]
+
+
+def _print_summary(summary: dict) -> None:
+    print(f'simulated {summary["duration"]:g} s on {summary["nodes"]} nodes, dt '
+          f'{summary["dt"]:g} s, {summary["steps"]} steps in {summary["wall_s"]:.3g} s wall '
+          f'({summary["real_time_factor"]:.0f}x real time)')
+    state = 'DIVERGED' if summary['diverged'] else 'bounded'
+    print(f'final e {summary["final_e"]:+.6g} (predicted {summary["predicted_final_e"]:+.6g}),'
+          f' max |q| {summary["max_abs_q"]:.4g} rad, {state}; certificate says '
+          f'{"stable" if summary["certified_stable"] else "unstable"} '
+          f'(abscissa {summary["spectral_abscissa"]:+.4g} 1/s)')
+
+
+def _simulate(args, spec: str) -> int:
+    from hyperarm_control.closed_loop import run_closed_loop
+    from hyperarm_control.presets import Preset
+    preset = Preset.load(spec, args.overrides)
+    run = run_closed_loop(preset, args.duration)
+    summary = run.summary()
+    written = _write_outputs(args.out, run) if args.out is not None else []
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+        for path in written:
+            print(f'wrote {path}')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hyperarm`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == 'certify':
+            from hyperarm_control.presets import Preset
+            from hyperarm_control.stability import certify
+            preset = Preset.load(args.params, args.overrides)
+            certificate = certify(preset.model, preset.law)
+            if args.json:
+                print(json.dumps(certificate.to_dict()))
+            else:
+                _print_certificate(preset, certificate)
+            return 0
+        if args.command == 'simulate':
+            return _simulate(args, args.params)
+        if args.out is None:
+            args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
+        return _simulate(args, args.preset)
+    except ParameterError as err:
+        print(f'hyperarm {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f'hyperarm {args.command}: error: {err.filename or ""}: {err.strerror}',
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f'hyperarm {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

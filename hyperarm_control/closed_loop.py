@@ -1,0 +1,55 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""The offline closed loop: a preset's arm under its PD law, as ``hyperarm simulate`` runs it."""
+
+from dataclasses import dataclass
+
+from hyperarm_control.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.presets import Preset
+from hyperarm_control.stability import Certificate, certify
+from hyperarm_sim.simulate import simulate, SimulationResult
+import numpy as np
+
+
+@dataclass
+class ClosedLoopRun:
+    """A run with its certificate and the output-side series derived from it."""
+
+    preset: Preset
+    result: SimulationResult
+    certificate: Certificate
+    e_dot: np.ndarray
+    lyapunov: np.ndarray
+
+    def summary(self) -> dict:
+        """Return the figures that ``hyperarm simulate --json`` prints."""
+        r, sim = self.result, self.preset.sim
+        duration = float(r.t[-1])
+        return {
+            'duration': duration,
+            'nodes': self.preset.grid.nodes,
+            'dt': sim.dt,
+            'steps': r.steps,
+            'final_e': float(r.e[-1]),
+            'max_abs_q': float(np.max(np.abs(r.q))),
+            'diverged': r.diverged,
+            'wall_s': r.wall_s,
+            'real_time_factor': duration / r.wall_s if r.wall_s > 0 else float('inf'),
+            'predicted_final_e': self.certificate.equilibrium.closed_loop_final_e,
+            'certified_stable': self.certificate.stable,
+            'spectral_abscissa': self.certificate.spectrum.abscissa,
+        }
+
+
+def run_closed_loop(preset: Preset, duration: float, progress: bool | None = None
+                    ) -> ClosedLoopRun:
+    """Simulate ``preset`` under its PD law for ``duration`` seconds."""
+    law, model = preset.law, preset.model
+    result = simulate(preset.stepper, preset.initial_state(), duration,
+                      preset.sim.steps_per_tick, law.feedback, preset.output,
+                      law.y_desired, progress=progress)
+    certificate = certify(model, law)
+    e_dot = preset.output(result.q_t)
+    e_ddot = error_acceleration(model, law, result.q, result.q_t, result.tau)
+    v = lyapunov(certificate.weights, preset.arm.inertia_density, result.e, e_dot, e_ddot)
+    return ClosedLoopRun(preset, result, certificate, e_dot, v)

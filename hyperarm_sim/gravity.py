@@ -1,0 +1,89 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Gravity models h(q) of (2.1), each satisfying the bound (2.4) ||h(q)|| <= eta ||q||.
+
+A model is a per-node profile and a compiled form f: h_i = profile_i f(q_i). The stepper
+evaluates the load inside its compiled loop. A new model registers a builder in
+``GRAVITY_MODELS``; a new functional form f adds one branch to ``gravity_load`` and
+``gravity_slope`` (numba cannot cache kernels that take functions as arguments, and an
+uncached kernel costs seconds of compilation in every process).
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, TYPE_CHECKING
+
+import numba
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from hyperarm_sim.arm import ArmParams
+    from hyperarm_sim.grid import Grid
+
+
+NONE = 0
+SINE = 1
+
+
+@numba.njit(cache=True)
+def gravity_load(kind, q, profile, out):
+    """h_i into ``out``; ``kind`` selects the functional form (a compiled branch)."""
+    for i in range(q.shape[0]):
+        if kind == SINE:
+            out[i] = profile[i] * math.sin(q[i])
+        else:
+            out[i] = 0.0
+
+
+@numba.njit(cache=True)
+def gravity_slope(kind, q, profile, out):
+    """dh_i/dq_i into ``out``."""
+    for i in range(q.shape[0]):
+        if kind == SINE:
+            out[i] = profile[i] * math.cos(q[i])
+        else:
+            out[i] = 0.0
+
+
+@dataclass(frozen=True)
+class GravityModel:
+    """A gravity load evaluated node by node: h_i = profile_i * f_kind(q_i)."""
+
+    name: str
+    eta: float
+    """The bound of (2.4): ||h(q)|| <= eta ||q||."""
+    profile: np.ndarray
+    kind: int
+    """Which compiled form f of :func:`gravity_load` applies."""
+
+    def load(self, q: np.ndarray) -> np.ndarray:
+        """Return h(q) at every node."""
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty_like(q)
+        gravity_load(self.kind, q, self.profile, out)
+        return out
+
+    def slope(self, q: np.ndarray) -> np.ndarray:
+        """Return dh/dq at every node (h acts node by node: a diagonal Jacobian)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty_like(q)
+        gravity_slope(self.kind, q, self.profile, out)
+        return out
+
+
+def no_gravity(arm: 'ArmParams', grid: 'Grid') -> GravityModel:
+    """Build h = 0: a horizontal arm, or the paper's Section 4, which gives no rho g."""
+    return GravityModel('none', 0.0, np.zeros(grid.nodes), NONE)
+
+
+def sine_gravity(arm: 'ArmParams', grid: 'Grid') -> GravityModel:
+    """Build h = rho_g (l - s) sin q: the weight beyond s, slope measured from vertical."""
+    profile = arm.rho_g * (arm.length - grid.s)
+    return GravityModel('sine', arm.rho_g * arm.length, profile, SINE)
+
+
+GRAVITY_MODELS: dict[str, Callable[['ArmParams', 'Grid'], GravityModel]] = {
+    'none': no_gravity,
+    'sine': sine_gravity,
+}

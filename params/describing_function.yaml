@@ -1,0 +1,36 @@
+# Remark 3 of the paper: the describing-function study, I_rho = 0.001 kg m^2,
+# EI = 1.2 N m^3 (sic; N m^2 dimensionally), b = 0.06 N m s/rad. Those are the only constants
+# Remark 3 gives. The rest is not stated there and is taken from Section 4: l = 1, the desired
+# shape and the gains k1 = 18, k2 = 2. Remark 3 uses no c, so c = 0. Its gravity enters only as
+# the describing-function gain h_G1 = 0.85 (3.27), not as a rho g, so gravity is off here.
+# Bending waves run at sqrt(EI / I_rho) = 34.6 m/s: the CFL limit at 101 nodes is 0.29 ms,
+# so the step is 0.25 ms, four per 1 ms control period.
+/**:
+  ros__parameters:
+    arm:
+      length: 1.0
+      inertia_density: 0.001
+      bending_stiffness: 1.2
+      damping: 0.06
+      elastic: 0.0
+      rho_g: 0.0
+      gravity_model: none
+    grid:
+      nodes: 101
+hyperarm_sim:
+  ros__parameters:
+    dt: 0.00025
+    control_period: 0.001
+    initial:
+      amplitude: 0.0
+      wavenumber: 0.0
+hyperarm_controller:
+  ros__parameters:
+    k1: 18.0
+    k2: 2.0
+    tau_d: -3.8
+    desired:
+      amplitude: 1.8
+      wavenumber: 1.5
+    tau_limit: .inf
+    enforce_gain_conditions: true

@@ -1,0 +1,34 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""ament_python set-up for hyperarm."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'hyperarm'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=['hyperarm_sim', 'hyperarm_sim.*',
+                                    'hyperarm_control', 'hyperarm_control.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/params', glob('params/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyYAML', 'matplotlib', 'tqdm'],
+    zip_safe=False,
+    maintainer='hyperarm maintainers',
+    maintainer_email='hyperarm-maintainers@example.org',
+    description='Boundary PD control of a hyper-redundant continuum arm (PDE), for ROS 2 Jazzy.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'hyperarm = hyperarm_control.cli:main',
+        ],
+    },
+)

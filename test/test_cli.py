@@ -1,0 +1,133 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""The ``hyperarm`` command: its JSON, its files, and one clear line for every bad input."""
+
+import json
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from hyperarm_control.cli import main
+import numpy as np
+import pytest
+
+CERTIFY_KEYS = {'spectral_abscissa', 'unstable_modes', 'error_dynamics', 'conditions',
+                'desired_equilibrium_residual', 'stable'}
+SIMULATE_KEYS = {'duration', 'nodes', 'dt', 'steps', 'final_e', 'max_abs_q', 'diverged',
+                 'wall_s', 'real_time_factor'}
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exit_:  # argparse's own exits
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_certify_json(capsys):
+    code, out, _ = run_cli(capsys, 'certify', 'paper_section4', '--json')
+    data = json.loads(out)
+    assert code == 0 and CERTIFY_KEYS <= data.keys()
+    assert data['stable'] is False and data['unstable_modes'] > 0
+    assert set(data['error_dynamics']) >= {'rate', 'stable'}
+    for condition in data['conditions']:
+        assert set(condition) == {'name', 'equation', 'holds', 'margin'}
+        assert condition['holds'] == (condition['margin'] > 0)
+
+
+def test_certify_set_overrides_reach_the_model(capsys):
+    _, out, _ = run_cli(capsys, 'certify', 'stable', '--json', '--set', 'k1=30')
+    margins = {c['name']: c['margin'] for c in json.loads(out)['conditions']}
+    assert margins['remark2_k1'] == pytest.approx(30.0 - 3.375)
+
+
+def test_simulate_json_and_figures(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, 'simulate', 'stable', '--duration', '8', '--json',
+                           '--set', 'grid.nodes=51', '--out', str(tmp_path))
+    data = json.loads(out)
+    assert code == 0 and SIMULATE_KEYS <= data.keys()
+    assert data['nodes'] == 51 and data['steps'] == 8000 and not data['diverged']
+    assert data['final_e'] == pytest.approx(data['predicted_final_e'], abs=2e-3)
+    for name in ('state_surface.png', 'error.png', 'moment.png'):
+        assert (tmp_path / name).read_bytes().startswith(b'\x89PNG')
+    series = np.load(tmp_path / 'series.npz')
+    assert series['q'].shape == (series['t'].size, 51)
+    np.testing.assert_allclose(series['e'][-1], data['final_e'])
+
+
+def test_simulate_reports_divergence(capsys):
+    code, out, _ = run_cli(capsys, 'simulate', 'paper_section4', '--duration', '30', '--json')
+    data = json.loads(out)
+    assert code == 0 and data['diverged'] and data['duration'] < 30
+
+
+BAD_INPUTS = [
+    (['certify', 'stable', '--set', 'arm.length=-1'], 'arm.length'),
+    (['certify', 'stable', '--set', 'arm.length=0'], 'arm.length'),
+    (['certify', 'stable', '--set', 'arm.bending_stiffness=0'], 'arm.bending_stiffness'),
+    (['certify', 'stable', '--set', 'arm.inertia_density=-2'], 'arm.inertia_density'),
+    (['certify', 'stable', '--set', 'grid.nodes=3'], 'grid.nodes'),
+    (['certify', 'stable', '--set', 'grid.nodes=20.5'], 'grid.nodes'),
+    (['certify', 'stable', '--set', 'dt=0.01'], 'CFL'),
+    (['certify', 'stable', '--set', 'grid.nodes=1001'], 'CFL'),
+    (['certify', 'stable', '--set', 'arm.gravity_model=lunar'], 'arm.gravity_model'),
+    (['certify', 'stable', '--set', 'arm.damping=nan'], 'arm.damping'),
+    (['certify', 'stable', '--set', 'arm.elastic=inf'], 'arm.elastic'),
+    (['certify', 'stable', '--set', 'k1=abc'], 'k1'),
+    (['certify', 'stable', '--set', 'tau_limit=-1'], 'tau_limit'),
+    (['certify', 'stable', '--set', 'no_such=1'], 'no_such'),
+    (['certify', 'stable', '--set', 'k1'], '--set'),
+    (['certify', 'no/such/preset.yaml'], 'no/such/preset.yaml'),
+    (['certify', 'no_such_preset'], 'no_such_preset'),
+    (['simulate', 'stable', '--duration', '-3'], '--duration'),
+    (['simulate', 'stable', '--duration', 'nan'], '--duration'),
+    (['simulate', 'stable'], '--duration'),
+]
+
+
+@pytest.mark.parametrize('argv, named', BAD_INPUTS)
+def test_bad_input_is_one_line_and_exit_2(capsys, argv, named):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 2
+    assert out == ''
+    assert len(err.strip().splitlines()) == 1 and named in err and 'Traceback' not in err
+
+
+@pytest.mark.parametrize('content, named', [
+    ('not: [valid', 'not valid YAML'),
+    ('- a\n- list\n', 'ROS params file'),
+    ('/**:\n  ros__parameters:\n    arm:\n      lenght: 1.0\n', 'arm.lenght'),
+    ('hyperarm_controller:\n  ros__parameters:\n    arm:\n      length: 1.0\n', "'/**'"),
+    ('/**:\n  ros__parameters:\n    grid:\n      nodes: many\n', 'grid.nodes'),
+])
+def test_bad_params_file(capsys, tmp_path, content, named):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(content)
+    code, _, err = run_cli(capsys, 'certify', str(path))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and named in err
+
+
+def test_directory_as_params_file(capsys, tmp_path):
+    code, _, err = run_cli(capsys, 'certify', str(tmp_path))
+    assert code == 2 and 'is not a file' in err
+
+
+def test_console_script_exit_code_and_no_traceback():
+    exe = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
+    assert exe, 'the hyperarm console script is not installed next to this python'
+    proc = subprocess.run([exe, 'certify', 'stable', '--set', 'arm.length=-1'],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == ''
+    assert proc.stderr.strip() == ('hyperarm certify: error: arm.length: must be > 0 '
+                                   '(got -1.0)')
+
+
+def test_help_explains_the_commands():
+    exe = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
+    proc = subprocess.run([exe, '--help'], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0
+    for word in ('certify', 'simulate', 'demo', 'PARAMS', 'paper_section4'):
+        assert word in proc.stdout

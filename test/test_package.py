@@ -1,0 +1,65 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""The ament_python package: what colcon builds and what ``ros2 run`` and launch rely on."""
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from catkin_pkg.package import parse_package
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESETS = {'paper_section4.yaml', 'describing_function.yaml', 'stable.yaml'}
+
+
+def colcon(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'colcon', '--log-base', str(cwd / 'log'),
+                           *args], cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+def test_package_xml_is_format_3_ament_python():
+    package = parse_package(str(ROOT / 'package.xml'))
+    assert package.package_format == 3 and package.name == 'hyperarm'
+    assert package.get_build_type() == 'ament_python'
+    assert all('@' in m.email and '.' in m.email.split('@')[1] for m in package.maintainers)
+    exec_depends = {d.name for d in package.exec_depends}
+    assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'visualization_msgs',
+            'diagnostic_msgs', 'rosgraph_msgs'} <= exec_depends
+
+
+@pytest.fixture(scope='module')
+def install_tree(tmp_path_factory) -> Path:
+    work = tmp_path_factory.mktemp('colcon')
+    listed = colcon('list', '--base-paths', str(ROOT), cwd=work)
+    assert listed.returncode == 0, listed.stderr
+    assert listed.stdout.split() == ['hyperarm', str(ROOT), '(ros.ament_python)']
+    built = colcon('build', '--base-paths', str(ROOT), '--build-base', str(work / 'build'),
+                   '--install-base', str(work / 'install'), cwd=work)
+    assert built.returncode == 0, built.stdout + built.stderr
+    return work / 'install'
+
+
+def test_colcon_installs_executables_where_ros2_run_looks(install_tree):
+    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / 'hyperarm'
+    assert exe.is_file() and os.access(exe, os.X_OK)
+
+
+def test_colcon_installs_params_and_the_ament_index_marker(install_tree):
+    share = install_tree / 'hyperarm' / 'share'
+    assert (share / 'ament_index' / 'resource_index' / 'packages' / 'hyperarm').is_file()
+    assert (share / 'hyperarm' / 'package.xml').is_file()
+    assert PRESETS <= {p.name for p in (share / 'hyperarm' / 'params').glob('*.yaml')}
+
+
+def test_installed_cli_finds_presets_through_the_ament_index(install_tree, tmp_path):
+    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / 'hyperarm'
+    script = f'source {install_tree}/setup.bash && cd {tmp_path} && {exe} certify stable --json'
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    env['PATH'] = f'{Path(sys.executable).parent}:{env["PATH"]}'
+    proc = subprocess.run(['bash', '-c', script], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['stable'] is True

@@ -1,0 +1,99 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""The certificates against time simulation, and the paper's conditions as printed."""
+
+from hyperarm_control.presets import Preset
+from hyperarm_control.stability import certify, closed_loop_spectrum, desired_equilibrium
+from hyperarm_sim.stepper import ArmState
+import numpy as np
+import pytest
+
+
+def deviation_growth_rate(preset: Preset, duration: float) -> float:
+    """Fitted exponential rate of ||x - x*|| from a perturbed start, by least squares."""
+    spectrum = closed_loop_spectrum(preset.model, preset.law)
+    q_star = spectrum.equilibrium
+    # A smooth perturbation: it reaches the slow, smooth modes that decide stability.
+    s = preset.grid.s / preset.arm.length
+    kick = sum(np.cos(n * np.pi * s) for n in range(5))
+    state = ArmState(q_star + 1e-3 * kick, np.zeros(q_star.size))
+    weights = preset.grid.weights
+    times, sizes = [], []
+    ticks = round(0.05 / preset.sim.control_period)
+    while state.t < duration:
+        step = preset.stepper.advance(state, ticks, preset.sim.steps_per_tick,
+                                      preset.law.feedback)
+        if step.diverged:
+            break
+        dev = np.sqrt(np.sum(weights * ((state.q - q_star) ** 2 + state.v ** 2)))
+        times.append(state.t)
+        sizes.append(dev)
+    t, log_size = np.array(times), np.log(sizes)
+    late = t > 0.5 * t[-1]  # past the transient of the faster modes
+    return float(np.polyfit(t[late], log_size[late], 1)[0])
+
+
+@pytest.mark.parametrize('changes, duration', [
+    ({}, 7.0),                                               # Section 4: abscissa +2.72
+    ({'arm.damping': 0.5}, 8.0),                             # +2.22
+    ({'arm.damping': 0.5, 'arm.elastic': 9.0}, 60.0),        # +0.080, just unstable
+    ({'arm.damping': 0.5, 'arm.elastic': 8.9}, 60.0),        # -0.156, just stable
+    ({'arm.damping': 0.5, 'arm.elastic': 3.375}, 40.0),      # the stable preset, -0.25
+])
+def test_growth_in_simulation_iff_spectral_abscissa_positive(section4, changes, duration):
+    preset = Preset.load(section4.source, [f'{k}={v}' for k, v in changes.items()])
+    abscissa = closed_loop_spectrum(preset.model, preset.law).abscissa
+    rate = deviation_growth_rate(preset, duration)
+    assert (rate > 0) == (abscissa > 0)
+    assert rate == pytest.approx(abscissa, rel=0.05)
+
+
+def test_section4_passes_the_papers_conditions_but_is_unstable(section4):
+    cert = certify(section4.model, section4.law)
+    paper = {c.name: c.holds for c in cert.conditions}
+    assert paper['theorem1_k1'] and paper['theorem1_k2'] and paper['theorem1_cross']
+    assert paper['remark2_k1'] and paper['remark2_k2'] and paper['theorem1_proof']
+    assert cert.error.stable
+    assert not cert.stable and cert.spectrum.unstable_modes > 100
+
+
+def test_stable_preset_is_certified(stable):
+    cert = certify(stable.model, stable.law)
+    assert cert.stable and cert.spectrum.abscissa < -0.2
+    assert cert.to_dict()['stable'] is True
+
+
+def test_gain_below_the_exact_bound_destabilises_e(stable):
+    # k1 - c + lambda_h EI < 0 makes e itself unstable, and the full loop with it
+    lam_ei = stable.output.lam * stable.arm.bending_stiffness
+    weak = stable.replace(k1=stable.arm.elastic - lam_ei - 0.5)
+    cert = certify(weak.model, weak.law)
+    assert not cert.error.stable and not cert.stable
+    failed = {c.name for c in cert.conditions if not c.holds}
+    assert {'error_stiffness', 'theorem1_k1'} <= failed
+
+
+def test_exact_equilibrium_has_zero_residual(stable):
+    # q_d = 1.8 cos(1.5 s) is stationary for c = 2.25 EI and tau_d = EI q_d'(l)
+    tau_exact = stable.desired.tip_moment(stable.arm.bending_stiffness, stable.arm.length)
+    preset = stable.replace(tau_d=tau_exact)
+    check = desired_equilibrium(preset.model, preset.law)
+    assert check.interior_l2 < 1e-12 and abs(check.tip_moment) < 1e-12
+    # on the grid, q_d's ghost-node tip slope differs from EI q_d'(l) at O(ds^2)
+    assert abs(check.closed_loop_final_e) < 1e-4
+
+
+def test_predicted_offset_matches_the_closed_loop_equilibrium(stable):
+    check = desired_equilibrium(stable.model, stable.law)
+    assert check.predicted_final_e == pytest.approx(check.closed_loop_final_e, rel=1e-9)
+    assert check.predicted_final_e == pytest.approx(0.01308, rel=1e-3)
+
+
+def test_gravity_enters_the_bounds(stable):
+    heavy = stable.replace(**{'arm.gravity_model': 'sine', 'arm.rho_g': 2.0})
+    cert = certify(heavy.model, heavy.law)
+    light = certify(stable.model, stable.law)
+    margin = {c.name: c.margin for c in cert.conditions}
+    base = {c.name: c.margin for c in light.conditions}
+    assert margin['theorem1_k1'] == pytest.approx(base['theorem1_k1'] - 2.0)
+    assert margin['error_stiffness'] == pytest.approx(base['error_stiffness'] - 2.0)
