@@ -21,7 +21,6 @@ import time
 
 from hyperarm_control.closed_loop import run_closed_loop
 from hyperarm_control.presets import Preset
-from hyperarm_sim.stepper import ArmState
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -55,8 +54,8 @@ def verlet_final(preset: Preset, duration: float) -> tuple[np.ndarray, float]:
     return np.concatenate([state.q, state.v]), time.perf_counter() - start
 
 
-def ivp_final(preset: Preset, duration: float, method: str, rtol: float) -> tuple[np.ndarray,
-                                                                                 float, int]:
+def ivp_final(preset: Preset, duration: float, method: str,
+              rtol: float) -> tuple[np.ndarray, float, int]:
     x0 = np.concatenate([preset.initial_state().q, preset.initial_state().v])
     start = time.perf_counter()
     sol = solve_ivp(preset.model.rhs, (0.0, duration), x0, method=method, rtol=rtol,
