@@ -29,6 +29,8 @@ setup(
     entry_points={
         'console_scripts': [
             'hyperarm = hyperarm_control.cli:main',
+            'sim_node = hyperarm_sim.sim_node:main',
+            'controller_node = hyperarm_control.controller_node:main',
         ],
     },
 )

@@ -11,6 +11,7 @@ clipped to the actuator limit. The law is affine in the state, so it is built on
 
 from dataclasses import dataclass
 import math
+from typing import Any, Mapping
 
 from hyperarm_control.desired import DesiredShape
 from hyperarm_control.output import OutputFunctional
@@ -60,6 +61,14 @@ class PDLaw:
         offset = gains.tau_d + base * self.q_desired[0] + gains.k1 * self.y_desired
         self.feedback = LinearFeedback(offset, gain_q, -gains.k2 * output.kernel,
                                        gains.tau_limit)
+
+    @classmethod
+    def from_values(cls, arm: ArmParams, output: OutputFunctional,
+                    values: Mapping[str, Any]) -> 'PDLaw':
+        """Build the law from schema values (k1, k2, tau_d, tau_limit, desired.*)."""
+        desired = DesiredShape(values['desired.amplitude'], values['desired.wavenumber'])
+        gains = PDGains(values['k1'], values['k2'], values['tau_d'], values['tau_limit'])
+        return cls(arm, output, desired, gains)
 
     def error(self, q: np.ndarray) -> np.ndarray:
         """Return e = int w (q - q_d) ds (3.8), along the last axis."""

@@ -1,206 +1,20 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""
-Parameter schema and ROS params-file presets (params/*.yaml), with --set overrides.
-
-A preset is a ROS 2 params file: the arm constants sit in the ``/**:`` section that every
-node reads, the simulator's and controller's own settings in ``hyperarm_sim:`` and
-``hyperarm_controller:``. Nested keys are ROS's dotted parameter names (``arm.length``).
-The schema below is the one list of names, types and defaults that the CLI and the nodes use.
-"""
+"""Presets: a validated parameter set, and the model, stepper and law it builds."""
 
 from dataclasses import dataclass
 from functools import cached_property
-import math
-from pathlib import Path
-import sys
 from typing import Any, Iterable, Mapping
 
 from hyperarm_control.desired import DesiredShape
 from hyperarm_control.output import OutputFunctional
 from hyperarm_control.pd_law import PDGains, PDLaw
-from hyperarm_sim.arm import ArmParams, require_finite, require_positive
-from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.arm import ArmParams
 from hyperarm_sim.grid import Grid
 from hyperarm_sim.model import ArmModel
+from hyperarm_sim.params import (arm_params, coerce, defaults, parse_override, read_params_file,
+                                 resolve_preset, SimSettings)
 from hyperarm_sim.stepper import ArmState, VerletStepper
-import numpy as np
-import yaml
-
-SHARED = '/**'
-SIM_NODE = 'hyperarm_sim'
-CONTROLLER_NODE = 'hyperarm_controller'
-
-
-@dataclass(frozen=True)
-class Field:
-    """One parameter: the params-file section it lives in, its type, default and meaning."""
-
-    section: str
-    name: str
-    kind: type
-    default: Any
-    doc: str
-
-
-SCHEMA: tuple[Field, ...] = (
-    Field(SHARED, 'arm.length', float, 1.0, 'arm length l [m]'),
-    Field(SHARED, 'arm.inertia_density', float, 1.0, 'rotational inertia density I_rho [kg m]'),
-    Field(SHARED, 'arm.bending_stiffness', float, 1.5, 'bending stiffness EI [N m^2]'),
-    Field(SHARED, 'arm.damping', float, 0.5, 'equivalent damping b [N m s/rad per m]'),
-    Field(SHARED, 'arm.elastic', float, 15.0, 'elastic coefficient c [N m/rad per m]'),
-    Field(SHARED, 'arm.rho_g', float, 0.0, 'gravity load density rho g [N/m]; eta = rho_g l'),
-    Field(SHARED, 'arm.gravity_model', str, 'none', "gravity model h(q): 'none' or 'sine'"),
-    Field(SHARED, 'grid.nodes', int, 101, 'grid nodes, both ends included'),
-    Field(SIM_NODE, 'dt', float, 1.0e-3, 'physics step [s], below the CFL limit'),
-    Field(SIM_NODE, 'control_period', float, 1.0e-3,
-          'state publish and control period [s], a whole multiple of dt'),
-    Field(SIM_NODE, 'initial.amplitude', float, 0.0, 'q(0, s) = amplitude cos(wavenumber s)'),
-    Field(SIM_NODE, 'initial.wavenumber', float, 0.0, 'of the initial shape [1/m]'),
-    Field(CONTROLLER_NODE, 'k1', float, 18.0, 'proportional gain k1 of (3.3)'),
-    Field(CONTROLLER_NODE, 'k2', float, 2.0, 'derivative gain k2 of (3.3)'),
-    Field(CONTROLLER_NODE, 'tau_d', float, -3.8, 'feed-forward tip moment tau^d [N m]'),
-    Field(CONTROLLER_NODE, 'desired.amplitude', float, 1.8,
-          'q_d(s) = amplitude cos(wavenumber s) [rad]'),
-    Field(CONTROLLER_NODE, 'desired.wavenumber', float, 1.5, 'of the desired shape [1/m]'),
-    Field(CONTROLLER_NODE, 'tau_limit', float, math.inf, 'actuator limit |tau| [N m]'),
-    Field(CONTROLLER_NODE, 'enforce_gain_conditions', bool, True,
-          'reject live gain changes that break the gain conditions'),
-)
-FIELDS: dict[str, Field] = {f.name: f for f in SCHEMA}
-
-
-def coerce(name: str, value: Any) -> Any:
-    """``value`` as the schema type of ``name``, or a ParameterError naming the rule."""
-    field = FIELDS[name]
-    if field.kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(name, 'must be a number', value)
-        number = float(value)
-        if math.isnan(number) or (math.isinf(number) and name != 'tau_limit'):
-            raise ParameterError(name, 'must be a finite number', value)
-        return number
-    if field.kind is int:
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ParameterError(name, 'must be an integer', value)
-        return value
-    if field.kind is bool:
-        if not isinstance(value, bool):
-            raise ParameterError(name, 'must be true or false', value)
-        return value
-    if not isinstance(value, str):
-        raise ParameterError(name, 'must be a string', value)
-    return value
-
-
-def parse_override(text: str) -> tuple[str, Any]:
-    """Split ``NAME=VALUE`` from --set; VALUE is read as YAML (1e-3, .inf, true, words)."""
-    name, sep, raw = text.partition('=')
-    name = name.strip()
-    if not sep or not name:
-        raise ParameterError('--set', 'takes NAME=VALUE', text)
-    if name not in FIELDS:
-        raise ParameterError(name, f'is not a parameter; known: {", ".join(FIELDS)}')
-    raw = raw.strip()
-    try:
-        value = float(raw) if FIELDS[name].kind is float and raw.lower() not in (
-            'true', 'false') else yaml.safe_load(raw)
-    except (ValueError, yaml.YAMLError):
-        value = raw
-    return name, coerce(name, value)
-
-
-def _flatten(tree: Mapping, prefix: str = '') -> Iterable[tuple[str, Any]]:
-    for key, value in tree.items():
-        dotted = f'{prefix}{key}'
-        if isinstance(value, Mapping):
-            yield from _flatten(value, dotted + '.')
-        else:
-            yield dotted, value
-
-
-def read_params_file(path: Path) -> dict[str, Any]:
-    """Dotted name -> value for every schema parameter in a ROS params file."""
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ParameterError(str(path), f'cannot be read: {err.strerror}') from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, 'problem_mark', None)
-        where = f' at line {mark.line + 1}' if mark else ''
-        raise ParameterError(str(path), f'is not valid YAML{where}') from None
-    if not isinstance(document, Mapping):
-        raise ParameterError(str(path), 'must be a ROS params file (a mapping of node sections)')
-    values: dict[str, Any] = {}
-    for section, body in document.items():
-        if section not in (SHARED, SIM_NODE, CONTROLLER_NODE):
-            continue  # other nodes' sections are theirs
-        params = body.get('ros__parameters') if isinstance(body, Mapping) else None
-        if not isinstance(params, Mapping):
-            raise ParameterError(f'{path}: {section}', 'needs a ros__parameters mapping')
-        for name, value in _flatten(params):
-            if name not in FIELDS:
-                raise ParameterError(f'{path}: {section}.{name}', 'is not a hyperarm parameter')
-            if FIELDS[name].section != section:
-                raise ParameterError(f'{path}: {name}',
-                                     f'belongs in the {FIELDS[name].section!r} section')
-            values[name] = coerce(name, value)
-    return values
-
-
-def preset_dirs() -> list[Path]:
-    """Where preset names are looked up: the source tree, then the install's share/."""
-    dirs = [Path(__file__).resolve().parents[1] / 'params',
-            Path(sys.prefix) / 'share' / 'hyperarm' / 'params']
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        dirs.append(Path(get_package_share_directory('hyperarm')) / 'params')
-    except Exception:  # noqa: B902 - not in an ament environment, or hyperarm not in it
-        pass
-    return dirs
-
-
-def resolve_preset(spec: str) -> Path:
-    """Find a params file from its path, or from a preset name such as ``stable``."""
-    path = Path(spec)
-    if path.is_file():
-        return path
-    if path.exists():
-        raise ParameterError(spec, 'is not a file')
-    if path.suffix == '' and path.parent == Path('.'):
-        for directory in preset_dirs():
-            candidate = directory / f'{spec}.yaml'
-            if candidate.is_file():
-                return candidate
-    names = sorted({p.stem for d in preset_dirs() if d.is_dir() for p in d.glob('*.yaml')})
-    raise ParameterError(spec, f'no such params file or preset (presets: {", ".join(names)})')
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    """Time stepping and initial state of a run."""
-
-    dt: float
-    control_period: float
-    initial_amplitude: float = 0.0
-    initial_wavenumber: float = 0.0
-
-    def __post_init__(self) -> None:
-        require_positive('dt', self.dt)
-        require_positive('control_period', self.control_period)
-        require_finite('initial.amplitude', self.initial_amplitude)
-        require_finite('initial.wavenumber', self.initial_wavenumber)
-        ratio = self.control_period / self.dt
-        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ParameterError('control_period', f'must be a whole multiple of dt = {self.dt}',
-                                 self.control_period)
-
-    @property
-    def steps_per_tick(self) -> int:
-        """Physics steps per control period."""
-        return round(self.control_period / self.dt)
 
 
 @dataclass(frozen=True)
@@ -218,7 +32,7 @@ class Preset:
     def load(cls, spec: str, overrides: Iterable[str] = ()) -> 'Preset':
         """Read a params file (path or preset name) and apply ``NAME=VALUE`` overrides."""
         path = resolve_preset(spec)
-        values = {f.name: f.default for f in SCHEMA}
+        values = defaults()
         values.update(read_params_file(path))
         values.update(parse_override(text) for text in overrides)
         return cls(values, str(path))
@@ -226,7 +40,7 @@ class Preset:
     @classmethod
     def defaults(cls, **changes: Any) -> 'Preset':
         """Build the schema defaults with ``changes`` (dotted names with '__' for '.')."""
-        values = {f.name: f.default for f in SCHEMA}
+        values = defaults()
         values.update({k.replace('__', '.'): coerce(k.replace('__', '.'), v)
                        for k, v in changes.items()})
         return cls(values)
@@ -241,10 +55,7 @@ class Preset:
     @cached_property
     def arm(self) -> ArmParams:
         """Arm constants."""
-        v = self.values
-        return ArmParams(v['arm.length'], v['arm.inertia_density'], v['arm.bending_stiffness'],
-                         v['arm.damping'], v['arm.elastic'], v['arm.rho_g'],
-                         v['arm.gravity_model'])
+        return arm_params(self.values)
 
     @cached_property
     def grid(self) -> Grid:
@@ -259,9 +70,7 @@ class Preset:
     @cached_property
     def sim(self) -> SimSettings:
         """Time stepping settings."""
-        v = self.values
-        return SimSettings(v['dt'], v['control_period'], v['initial.amplitude'],
-                           v['initial.wavenumber'])
+        return SimSettings.from_values(self.values)
 
     @cached_property
     def stepper(self) -> VerletStepper:
@@ -278,20 +87,18 @@ class Preset:
     @cached_property
     def desired(self) -> DesiredShape:
         """q_d."""
-        return DesiredShape(self.values['desired.amplitude'], self.values['desired.wavenumber'])
+        return self.law.desired
 
     @cached_property
     def gains(self) -> PDGains:
         """PD settings."""
-        v = self.values
-        return PDGains(v['k1'], v['k2'], v['tau_d'], v['tau_limit'])
+        return self.law.gains
 
     @cached_property
     def law(self) -> PDLaw:
         """PD law of equation 3.3 with these settings."""
-        return PDLaw(self.arm, self.output, self.desired, self.gains)
+        return PDLaw.from_values(self.arm, self.output, self.values)
 
     def initial_state(self) -> ArmState:
         """q(0, s) from the initial.* settings, q_t(0, s) = 0 (Section 4 starts at rest)."""
-        q0 = self.sim.initial_amplitude * np.cos(self.sim.initial_wavenumber * self.grid.s)
-        return ArmState(q0, np.zeros(self.grid.nodes))
+        return self.sim.initial_state(self.grid)

@@ -298,3 +298,22 @@ def certify(model: ArmModel, law: PDLaw) -> Certificate:
     return Certificate(closed_loop_spectrum(model, law), error,
                        conditions + error.conditions(), weights,
                        desired_equilibrium(model, law))
+
+
+def live_gain_conditions(model: ArmModel, law: PDLaw) -> list[Condition]:
+    """
+    List the conditions a live gain change must meet: cheap, closed-form, from the arm.
+
+    Theorem 1's (3.4), and (3.5) at its weakest (gamma / beta -> 0 is allowed by (3.6)),
+    plus the exact conditions of the error dynamics. Each costs microseconds, so the
+    parameter callback can check them without stalling the control loop.
+    """
+    arm, k1, k2 = model.arm, law.gains.k1, law.gains.k2
+    c_hat = arm.elastic - law.output.lam_continuous * arm.bending_stiffness
+    return [
+        Condition('k1_positive', 'k1 > 0', k1),
+        Condition('k2_positive', 'k2 > 0', k2),
+        Condition('theorem1_k1', '(3.4) k1 > (c - lambda EI) + eta',
+                  k1 - c_hat - model.gravity.eta),
+        Condition('theorem1_k2', '(3.5) k2 > -b (gamma/beta -> 0)', k2 + arm.damping),
+    ] + error_dynamics(model, law).conditions()

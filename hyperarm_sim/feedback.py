@@ -12,7 +12,27 @@ from dataclasses import dataclass
 import math
 
 from hyperarm_sim.errors import ParameterError
+import numba
 import numpy as np
+
+# Reassociation lets LLVM vectorise the sums; NaN and inf semantics stay (the guard needs them).
+FASTMATH = {'reassoc', 'contract', 'arcp', 'nsz'}
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def feedback_moment(offset, gain_q, gain_v, limit, q, v):
+    """
+    Evaluate clip(offset + gain_q . q + gain_v . v, -limit, limit); NaN stays NaN.
+
+    The stepper's compiled loop and every node call this one function, so a lockstep run
+    over DDS computes the same moments, bit for bit, as an offline run.
+    """
+    tau = offset
+    for i in range(q.shape[0]):
+        tau += gain_q[i] * q[i] + gain_v[i] * v[i]
+    if tau != tau:
+        return tau
+    return min(max(tau, -limit), limit)
 
 
 @dataclass(frozen=True)
@@ -52,5 +72,9 @@ class LinearFeedback:
         return self.offset + np.asarray(q) @ self.gain_q + np.asarray(v) @ self.gain_v
 
     def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Return the moment the actuator applies."""
+        """Return the moment the actuator applies, for one state or a batch (rows)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        if q.ndim == 1:
+            return feedback_moment(self.offset, self.gain_q, self.gain_v, self.limit,
+                                   np.ascontiguousarray(q), np.ascontiguousarray(v))
         return np.clip(self.unclipped(q, v), -self.limit, self.limit)

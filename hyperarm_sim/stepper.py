@@ -19,7 +19,7 @@ import math
 from typing import Protocol
 
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.feedback import LinearFeedback
+from hyperarm_sim.feedback import FASTMATH, feedback_moment, LinearFeedback
 from hyperarm_sim.gravity import gravity_load
 from hyperarm_sim.model import ArmModel, free_acceleration
 import numba
@@ -104,11 +104,7 @@ class Stepper(Protocol):
         """Advance ``state`` in place by ``ticks`` control periods."""
 
 
-# Reassociation lets LLVM vectorise the sums; NaN and inf semantics stay (the guard needs them).
-_FAST = {'reassoc', 'contract', 'arcp', 'nsz'}
-
-
-@numba.njit(cache=True, fastmath=_FAST)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inertia, kind,
          profile, tendon_gain, damping_rate, offset, gain_q, gain_v, limit, bound,
          record_every, rec_q, rec_v, rec_tau, rec_start):
@@ -127,10 +123,7 @@ def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inerti
     rec = rec_start
     tau = offset
     for tick in range(ticks):
-        tau = offset
-        for i in range(n):
-            tau += gain_q[i] * q[i] + gain_v[i] * v[i]
-        tau = min(max(tau, -limit), limit)
+        tau = feedback_moment(offset, gain_q, gain_v, limit, q, v)
         if record_every > 0 and tick % record_every == 0:
             for i in range(n):  # element loops: slice assignment allocates views
                 rec_q[rec, i] = q[i]
@@ -191,6 +184,7 @@ class VerletStepper:
         self._acc = np.empty(model.nodes)
         self._load = np.empty(model.nodes)
         self._no_record = np.empty((1, model.nodes))
+        self._zero_gain = np.zeros(model.nodes)
 
     @property
     def cfl_number(self) -> float:
@@ -228,5 +222,15 @@ class VerletStepper:
             tick_period = steps_per_tick * self.dt
             record.t[start:rec_end] = state.t + tick_period * every * np.arange(rec_end - start)
             record.count = rec_end
+        state.t += done * steps_per_tick * self.dt
+        return Advance(int(done), bool(diverged), float(tau))
+
+    def hold(self, state: ArmState, ticks: int, steps_per_tick: int, tau: float) -> Advance:
+        """Advance ``state`` by ``ticks`` control periods under the constant moment ``tau``."""
+        done, _, diverged, _ = _run(
+            state.q, state.v, self._acc, self._load, int(ticks), int(steps_per_tick), self.dt,
+            *self.model.kernel_args(), self.model.tendon_gain, self.model.damping_rate,
+            float(tau), self._zero_gain, self._zero_gain, math.inf, DIVERGENCE_BOUND, 0,
+            self._no_record, self._no_record, self._no_record[0], 0)
         state.t += done * steps_per_tick * self.dt
         return Advance(int(done), bool(diverged), float(tau))

@@ -31,6 +31,9 @@ hyperarm_sim:
     initial:
       amplitude: 0.0
       wavenumber: 0.0
+    safe_moment: -3.8      # held when commands go stale: tau_d
+    tau_limit: .inf        # the moment the simulator applies is clipped to this
+    command_timeout: 0.1
 hyperarm_controller:
   ros__parameters:
     k1: 18.0

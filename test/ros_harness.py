@@ -1,0 +1,148 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Real nodes in separate processes over DDS, and an in-test probe node to talk to them.
+
+Every test gets its own ROS_DOMAIN_ID and localhost-only discovery; every process it starts
+is ended (SIGINT, then SIGKILL) when the test ends, pass or fail.
+"""
+
+from contextlib import contextmanager
+import itertools
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Callable, Iterator
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+_DOMAINS = itertools.count(20 + os.getpid() % 40)
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    """Return an environment on a private DDS domain, discovery limited to this host."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_STATIC_PEERS', None)
+    return env
+
+
+def new_domain() -> int:
+    """Return a domain id no other test of this run uses."""
+    return next(_DOMAINS) % 100 + 1
+
+
+NODE_SECTIONS = {'hyperarm_sim.sim_node': 'hyperarm_sim',
+                 'hyperarm_control.controller_node': 'hyperarm_controller'}
+
+
+def overlay_file(section: str, overrides: dict) -> Path:
+    """Write a params file that sets ``overrides`` in ``section`` (it wins over the preset)."""
+    tree: dict = {}
+    for name, value in overrides.items():
+        *parents, leaf = name.split('.')
+        node = tree
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[leaf] = value
+    handle = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
+    with handle:
+        yaml.safe_dump({section: {'ros__parameters': tree}}, handle)
+    return Path(handle.name)
+
+
+@contextmanager
+def node_process(domain: int, module: str, params: str | Path, **overrides
+                 ) -> Iterator[subprocess.Popen]:
+    """Run ``python -m module`` as a ROS node with a params file and node-level overrides."""
+    args = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)]
+    overlay = overlay_file(NODE_SECTIONS[module], overrides) if overrides else None
+    if overlay:
+        args += ['--params-file', str(overlay)]
+    proc = subprocess.Popen(args, env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        yield proc
+    finally:
+        stop(proc)
+        if overlay:
+            overlay.unlink()
+
+
+def stop(proc: subprocess.Popen, grace: float = 10.0) -> str:
+    """End ``proc`` (SIGINT, then SIGKILL after ``grace`` s); return what it printed."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.stdout.read() if proc.stdout else ''
+
+
+class Probe:
+    """A node inside the test process, on its own context, that records topics."""
+
+    def __init__(self, domain: int, name: str = 'probe') -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = {}
+
+    def record(self, msg_type, topic: str, qos: QoSProfile | int = 10) -> list:
+        """Keep every message on ``topic``; returns the (live) list."""
+        received = self.messages.setdefault(topic, [])
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str = '') -> None:
+        """Spin until ``done()`` or fail after ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@contextmanager
+def probe(domain: int) -> Iterator[Probe]:
+    """Yield a Probe, closed afterwards."""
+    p = Probe(domain)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def diagnostic_values(array_msg, name: str) -> dict[str, str] | None:
+    """Return the key/values of the status called ``name`` in a DiagnosticArray, if any."""
+    for status in array_msg.status:
+        if status.name == name:
+            return {kv.key: kv.value for kv in status.values}
+    return None
