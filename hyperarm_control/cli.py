@@ -25,7 +25,7 @@ examples:
   hyperarm certify paper_section4            is the paper's closed loop stable? (it is not)
   hyperarm certify stable --set k1=30 --json
   hyperarm simulate stable --duration 20 --out runs/stable
-  hyperarm demo
+  hyperarm demo --json                       sim and controller over DDS, 10 s
 """
 
 
@@ -83,16 +83,23 @@ def build_parser() -> argparse.ArgumentParser:
                           'moment.png and series.npz here')
 
     demo = commands.add_parser(
-        'demo', help='the main job: the stable preset in closed loop, with figures',
-        description='Run the certified-stable preset in closed loop, print a summary and '
-        'write figures under runs/<timestamp>/.')
+        'demo', help='the main job: simulator and controller in closed loop over DDS',
+        description='Start the simulator and the controller as separate ROS 2 processes on '
+        'the certified-stable preset (discovery limited to this host, domain from '
+        'ROS_DOMAIN_ID, default 0), run the loop, stop everything and print a summary. '
+        'Logs and figures go to runs/<timestamp>/. Ctrl-C stops everything cleanly.')
     demo.add_argument('--preset', default=STABLE_PRESET, metavar='P',
                       help=f'params file or preset name (default: {STABLE_PRESET})')
-    demo.add_argument('--duration', type=_duration, default=20.0, metavar='T',
-                      help='simulated time [s] (default: 20)')
+    demo.add_argument('--duration', type=_duration, default=10.0, metavar='T',
+                      help='run time [s]: wall time in free run, simulated in lockstep '
+                      '(default: 10)')
+    demo.add_argument('--lockstep', action='store_true',
+                      help='deterministic: the simulator waits for each command')
+    demo.add_argument('--offline', action='store_true',
+                      help='no ROS: the offline closed loop, as `hyperarm simulate`')
     demo.add_argument('--out', type=Path, metavar='DIR',
-                      help='where the figures go (default: runs/<timestamp>)')
-    _add_params(demo, positional=False)
+                      help='run directory (default: runs/<timestamp>)')
+    demo.add_argument('--json', action='store_true', help='print one JSON line instead')
     return parser
 
 
@@ -163,6 +170,41 @@ def _simulate(args, spec: str) -> int:
     return 0
 
 
+def _demo(args) -> int:
+    from hyperarm_control import figures
+    from hyperarm_control.demo import DemoError, run_demo
+    from hyperarm_control.presets import Preset
+    preset = Preset.load(args.preset)
+    try:
+        summary = run_demo(Path(preset.source), args.duration, args.lockstep, args.out)
+    except DemoError as err:
+        print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
+        return 1
+    series = np.load(args.out / 'tracking.npz')
+    if series['t'].size:
+        figures.error_plot(args.out / 'error.png', series['t'], series['e'],
+                           preset_prediction(preset), f'e(t) over DDS, {summary["mode"]}')
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f'{summary["mode"]} loop over DDS for {summary["duration_s"]:.3g} s on '
+          f'{preset.source}')
+    print(f'final e {summary["final_e"]:+.6g} (certificate predicts '
+          f'{preset_prediction(preset):+.6g}), settling time (2 %) '
+          f'{summary["settling_time_s"]:.3g} s')
+    print(f'loop latency p50 {summary["latency_p50_ms"]:.3f} ms, p99 '
+          f'{summary["latency_p99_ms"]:.3f} ms, {summary["lost_commands"]} lost commands, '
+          f'{summary["answered_commands"]} answered')
+    print(f'logs, tracking.npz and error.png in {args.out}')
+    return 0
+
+
+def preset_prediction(preset) -> float:
+    """Return the steady e that the certificate predicts for ``preset``."""
+    from hyperarm_control.stability import desired_equilibrium
+    return desired_equilibrium(preset.model, preset.law).closed_loop_final_e
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hyperarm`` console script."""
     args = build_parser().parse_args(argv)
@@ -181,7 +223,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _simulate(args, args.params)
         if args.out is None:
             args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
-        return _simulate(args, args.preset)
+        if args.offline:
+            args.overrides = []
+            return _simulate(args, args.preset)
+        return _demo(args)
     except ParameterError as err:
         print(f'hyperarm {args.command}: error: {err}', file=sys.stderr)
         return 2
@@ -190,7 +235,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f'hyperarm {args.command}: interrupted', file=sys.stderr)
+        print(f'hyperarm {args.command}: interrupted; every process it started is stopped',
+              file=sys.stderr)
         return 130
 
 

@@ -3,9 +3,11 @@
 """
 The controller node ``hyperarm_controller``: the boundary PD law (3.3) over DDS.
 
-Each state message is checked and stored by its callback; a guard-condition handler then
-evaluates the law (from the ROS-free core) and publishes the command, stamped with the
-state's stamp, and the tracking vector. k1, k2, tau_d and the desired shape can be changed
+Each state message is checked, then answered at once from the ROS-free core: the command,
+stamped with the state's stamp, and the tracking vector. Answering in the state callback,
+not in a separate handler woken by it, saves one executor iteration per state; on this
+machine that iteration costs about 0.3 ms, a third of the 1 ms control period
+(bench/bench_loop.py). k1, k2, tau_d and the desired shape can be changed
 live; a change that breaks the gain conditions is rejected with the condition and its margin.
 """
 
@@ -63,7 +65,6 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/hyperarm/state', self._on_state, LOOP_QOS)
 
-        self._latest: tuple | None = None
         self._last_q: np.ndarray | None = None
         self.states = self.rejected = self.commands = 0
         self._command = WrenchStamped()
@@ -72,7 +73,6 @@ class ControllerNode(Node):
         self._tracking.layout.dim = [MultiArrayDimension(
             label=','.join(TRACKING_FIELDS), size=len(TRACKING_FIELDS),
             stride=len(TRACKING_FIELDS))]
-        self._answer = self.create_guard_condition(self._publish_command)
         self.create_timer(self.values['diagnostics_period'], self._publish_diagnostics)
         self.get_logger().info(
             f'k1 {self.law.gains.k1:g}, k2 {self.law.gains.k2:g}; full closed loop '
@@ -145,18 +145,14 @@ class ControllerNode(Node):
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             self._reject('state with non-finite values')
             return
-        self._latest = (q, v, msg.header.stamp)
-        self._answer.trigger()
+        self._answer(q, v, msg.header.stamp)
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
         self.get_logger().warn(f'rejected a {why}; no command sent for it',
                                throttle_duration_sec=1.0)
 
-    def _publish_command(self) -> None:
-        if self._latest is None:
-            return
-        (q, v, stamp), self._latest = self._latest, None
+    def _answer(self, q: np.ndarray, v: np.ndarray, stamp) -> None:
         law = self.law
         tau = law(q, v)
         self._command.header.stamp = stamp

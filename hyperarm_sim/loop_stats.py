@@ -26,7 +26,8 @@ class LoopStats:
         self._pending[stamp_ns] = when_ns
         while len(self._pending) > ANSWER_WINDOW:
             self._pending.popitem(last=False)
-            self.lost += 1
+            if self.latencies_ns:  # before the first answer nobody is listening yet
+                self.lost += 1
 
     def answered(self, stamp_ns: int, when_ns: int) -> bool:
         """Note a command answering ``stamp_ns``; False if no such state is pending."""

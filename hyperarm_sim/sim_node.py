@@ -4,10 +4,11 @@
 The simulator node ``hyperarm_sim``: steps the arm PDE and publishes it as sensor messages.
 
 Free run: a timer at the control period steps the physics in real time under the latest
-command. Lockstep: the node owns /clock and takes one control period each time the command
-answering the current state arrives, so a run is deterministic. The subscription callback
-only stores the command; stepping and publishing happen in the timer (free run) or in a
-guard-condition handler (lockstep). All physics lives in the ROS-free core.
+command, which the subscription callback only stores. Lockstep: the node owns /clock and
+takes one control period as soon as the command answering the current state arrives, so a
+run is deterministic; that step runs in the command callback, because waking a separate
+handler costs one more executor iteration (about 0.3 ms here) per step. All physics lives
+in the ROS-free core.
 """
 
 import math
@@ -82,7 +83,6 @@ class SimNode(Node):
         self._restart()
 
         if self.lockstep:
-            self._step_event = self.create_guard_condition(self._step_lockstep)
             self.create_timer(self.command_timeout, self._lockstep_watchdog)
         else:
             self.create_timer(self.settings.control_period, self._step_free_run)
@@ -111,6 +111,7 @@ class SimNode(Node):
         self.retries = 0
         self._last_publish_ns = 0
         self._start_ns = time.monotonic_ns()
+        self._finished_ns = 0
         if self.lockstep:
             self._started = False  # the first state goes out once the controller is there
 
@@ -135,7 +136,7 @@ class SimNode(Node):
         self.command, self.command_received_ns = tau, now
         if self.lockstep and answered == self.awaited_ns:
             self.answer = tau
-            self._step_event.trigger()
+            self._step_lockstep()
 
     def _check_parameters(self, params) -> SetParametersResult:
         for param in params:
@@ -168,7 +169,7 @@ class SimNode(Node):
             now_ns - self.command_received_ns > self.command_timeout * 1e9
         if stale != self.watchdog_active:
             self.watchdog_active = stale
-            if stale:
+            if stale and self.command is not None:  # commands came, then stopped
                 self.watchdog_events += 1
                 self.get_logger().warn(
                     f'no fresh command for {self.command_timeout:g} s: holding the safe '
@@ -192,6 +193,9 @@ class SimNode(Node):
                 f'~/reset to restart')
         if self.stop_after > 0.0 and self.state.t >= self.stop_after - 1e-12:
             self.finished = True
+            self._finished_ns = time.monotonic_ns()
+            self.get_logger().info(f'finished at t = {self.state.t:.6g} s after {self.ticks} '
+                                   f'control periods in {self._wall_s():.3f} s wall')
 
     def _step_free_run(self) -> None:
         if self.diverged or self.finished:
@@ -229,6 +233,7 @@ class SimNode(Node):
             if self._state_pub.get_subscription_count() and \
                     self._command_sub.get_publisher_count():
                 self._started = True
+                self._start_ns = time.monotonic_ns()
                 self._publish_state(self.stamp_now_ns)
             return
         if time.monotonic_ns() - self._last_publish_ns > self.command_timeout * 1e9:
@@ -253,6 +258,11 @@ class SimNode(Node):
         self._moment_msg.header.stamp = header_stamp
         self._moment_msg.wrench.torque.z = float(self.applied)
         self._moment_pub.publish(self._moment_msg)
+
+    def _wall_s(self) -> float:
+        """Wall time since the loop started stepping (lockstep: since it connected)."""
+        end = self._finished_ns or time.monotonic_ns()
+        return (end - self._start_ns) * 1e-9
 
     def _make_marker(self) -> Marker:
         marker = Marker(ns='hyperarm', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
@@ -299,6 +309,7 @@ class SimNode(Node):
             'latency_p99_ms': f'{p99:.4f}',
             'latency_max_ms': f'{self.stats.max_ms():.4f}',
             'diverged': str(self.diverged).lower(),
+            'wall_s': f'{self._wall_s():.6g}',
         }
         status = DiagnosticStatus(level=level, name='hyperarm_sim: loop', message=message,
                                   hardware_id='hyperarm',

@@ -1,0 +1,210 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+``hyperarm demo``: the simulator and the controller as separate processes over DDS.
+
+The demo starts both nodes on one params file, watches the loop through /hyperarm/tracking
+and the simulator's /diagnostics from a small node of its own, and ends every process it
+started, on success, on error and on Ctrl-C.
+"""
+
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from hyperarm_control.metrics import settling_time
+from hyperarm_sim.params import (CONTROLLER_NODE, defaults, read_params_file, SIM_NODE,
+                                 SimSettings)
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+import yaml
+
+STARTUP_TIMEOUT_S = 120.0
+"""Both nodes import numpy, scipy and numba and compile on a cold cache: allow for it."""
+STOP_GRACE_S = 10.0
+
+
+class DemoError(RuntimeError):
+    """The demo could not run; the message says why."""
+
+
+@dataclass
+class Observed:
+    """What the demo node saw of the loop."""
+
+    t: list[float] = field(default_factory=list)
+    e: list[float] = field(default_factory=list)
+    tau: list[float] = field(default_factory=list)
+    sim_diagnostics: dict[str, str] = field(default_factory=dict)
+    diagnostics_seen: int = 0
+    clock_s: float = 0.0
+
+
+def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict) -> Path:
+    """Write the node settings the demo adds on top of the preset."""
+    sim = {'lockstep': lockstep, 'diagnostics_period': 0.5, **extra}
+    if lockstep:
+        sim['stop_after'] = float(duration)
+    path = run_dir / 'demo_overrides.yaml'
+    path.write_text(yaml.safe_dump({SIM_NODE: {'ros__parameters': sim},
+                                    CONTROLLER_NODE: {'ros__parameters':
+                                                      {'diagnostics_period': 1.0}}}))
+    return path
+
+
+def _start(module: str, params: list[Path], env: dict, log: Path) -> subprocess.Popen:
+    args = [sys.executable, '-m', module, '--ros-args']
+    for path in params:
+        args += ['--params-file', str(path)]
+    with log.open('w') as out:
+        return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for proc in procs:
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class _Watcher:
+    """The demo's own node: collects tracking, the simulator's diagnostics and /clock."""
+
+    def __init__(self, env: dict, lockstep: bool, track: bool = True) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = Node('hyperarm_demo', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.seen = Observed()
+        self.lockstep = lockstep
+        self._start = time.monotonic()
+        if track:
+            self.node.create_subscription(Float64MultiArray, '/hyperarm/tracking',
+                                          self._on_tracking, 100)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      10)
+        if lockstep:
+            self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
+
+    def _on_tracking(self, msg: Float64MultiArray) -> None:
+        seen = self.seen
+        if not seen.t:
+            self._start = time.monotonic()
+        seen.t.append(seen.clock_s if self.lockstep else time.monotonic() - self._start)
+        seen.e.append(msg.data[2])
+        seen.tau.append(msg.data[5])
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == 'hyperarm_sim: loop':
+                self.seen.sim_diagnostics = {kv.key: kv.value for kv in status.values}
+                self.seen.sim_diagnostics['message'] = status.message
+                self.seen.diagnostics_seen += 1
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.seen.clock_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def spin_until(self, done, timeout: float, procs: list[subprocess.Popen], what: str
+                   ) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            for proc in procs:
+                if proc.poll() is not None:
+                    raise DemoError(f'{proc.args[2]} exited with code {proc.returncode} '
+                                    f'(see its log)')
+            if time.monotonic() > deadline:
+                raise DemoError(f'timed out after {timeout:.0f} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track: bool = True,
+             sim_overrides: dict | None = None) -> Observed:
+    """
+    Run the loop for ``duration`` seconds (simulated in lockstep) and return what was seen.
+
+    With ``track`` False the demo's node listens to /diagnostics only, so the loop runs
+    without a third process decoding 1 kHz messages (for the benchmarks).
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env.setdefault('ROS_DOMAIN_ID', '0')
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {})]
+    procs: list[subprocess.Popen] = []
+    watcher = _Watcher(env, lockstep, track)
+    seen = watcher.seen
+    try:
+        procs.append(_start('hyperarm_sim.sim_node', layers, env, run_dir / 'sim.log'))
+        procs.append(_start('hyperarm_control.controller_node', layers, env,
+                            run_dir / 'controller.log'))
+
+        def answered() -> int:
+            return int(seen.sim_diagnostics.get('answered_commands', 0))
+        watcher.spin_until(lambda: seen.t or answered() > 0, STARTUP_TIMEOUT_S, procs,
+                           'the loop to close')
+        if lockstep:
+            watcher.spin_until(lambda: seen.sim_diagnostics.get('message', '').startswith(
+                'finished'), 100 * duration + 60, procs, 'the lockstep run to finish')
+        else:
+            start = time.monotonic()
+            watcher.spin_until(lambda: time.monotonic() - start >= duration, duration + 60,
+                               procs, f'{duration:g} s of the loop')
+        marker = seen.diagnostics_seen
+        watcher.spin_until(lambda: seen.diagnostics_seen > marker, 10, procs,
+                           'the final loop statistics')
+    finally:
+        _stop(procs)
+        watcher.close()
+    return seen
+
+
+def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path) -> dict:
+    """Run the demo loop and return its summary; the tracking series goes to run_dir."""
+    seen = run_loop(params, duration, lockstep, run_dir)
+    if lockstep:  # one tracking message per control period, from t = 0
+        period = SimSettings.from_values({**defaults(), **read_params_file(params)})
+        seen.t = list(np.arange(len(seen.e)) * period.control_period)
+    np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
+                        tau=np.asarray(seen.tau))
+    return summarise(seen, lockstep)
+
+
+def summarise(seen: Observed, lockstep: bool) -> dict:
+    """Return the demo's summary: final e, settling time, latency and lost commands."""
+    diag = seen.sim_diagnostics
+    t, e = np.asarray(seen.t), np.asarray(seen.e)
+    return {
+        'mode': 'lockstep' if lockstep else 'free_run',
+        'duration_s': float(t[-1] - t[0]) if t.size else 0.0,
+        'final_e': float(e[-1]) if e.size else float('nan'),
+        'settling_time_s': settling_time(t, e),
+        'latency_p50_ms': float(diag.get('latency_p50_ms', 'nan')),
+        'latency_p99_ms': float(diag.get('latency_p99_ms', 'nan')),
+        'lost_commands': int(diag.get('lost_commands', 0)),
+        'answered_commands': int(diag.get('answered_commands', 0)),
+        'watchdog_events': int(diag.get('watchdog_events', 0)),
+        'wall_s': float(diag.get('wall_s', 'nan')),
+        'bag': None,
+    }
