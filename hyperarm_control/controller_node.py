@@ -25,7 +25,8 @@ from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.grid import Grid
 from hyperarm_sim.model import ArmModel
 from hyperarm_sim.params import arm_params, CONTROLLER_NODE, defaults, FIELDS
-from hyperarm_sim.ros_support import declare_schema, parameter_value, run_node
+from hyperarm_sim.ros_support import (declare_schema, lean_publisher, parameter_value,
+                                      run_node)
 from hyperarm_sim.sim_node import LOOP_QOS
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -59,10 +60,10 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self._command_pub = self.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd',
-                                                  LOOP_QOS)
-        self._tracking_pub = self.create_publisher(Float64MultiArray, '/hyperarm/tracking', 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._command_pub = lean_publisher(self, WrenchStamped, '/hyperarm/tendon_moment_cmd',
+                                           LOOP_QOS)
+        self._tracking_pub = lean_publisher(self, Float64MultiArray, '/hyperarm/tracking', 10)
+        self._diag_pub = lean_publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/hyperarm/state', self._on_state, LOOP_QOS)
 
         self._last_q: np.ndarray | None = None

@@ -12,6 +12,7 @@ from hyperarm_sim.params import coerce, Field, SCHEMA, SHARED
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -102,3 +103,16 @@ def run_node(node_factory: Callable[[], Node], args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def lean_publisher(node: Node, msg_type, topic: str, qos):
+    """
+    Create a publisher without rclpy's default QoS-event handlers.
+
+    Each handler is one more entity in every executor wait: on this machine the simulator's
+    executor iteration drops from about 165 us to about 120 us without them. Subscriptions
+    keep theirs, so a QoS mismatch is still reported on the receiving side.
+    """
+    return node.create_publisher(msg_type, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(
+                                     use_default_callbacks=False))

@@ -23,8 +23,8 @@ from hyperarm_sim.kinematics import backbone, bending_moment
 from hyperarm_sim.loop_stats import LoopStats
 from hyperarm_sim.model import ArmModel
 from hyperarm_sim.params import arm_params, defaults, SIM_NODE, SimSettings
-from hyperarm_sim.ros_support import (declare_schema, doubles, parameter_value, run_node,
-                                      stamp_ns, stamp_of)
+from hyperarm_sim.ros_support import (declare_schema, doubles, lean_publisher,
+                                      parameter_value, run_node, stamp_ns, stamp_of)
 from hyperarm_sim.stepper import VerletStepper
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -35,8 +35,20 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.RELIABLE)
-"""State, moment and command: reliable, so lockstep never waits on a dropped sample."""
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
+"""
+State, moment and command, and every subscription to them: sensor-style best effort.
+
+A best-effort reader matches any writer. Measured with bench/bench_loop.py against
+RELIABLE on this machine: free-run latency p50 1.47 ms against 2.25 ms, p99 6.8 against
+12.8 ms. In lockstep a lost state or command costs one command_timeout: the state goes out
+again.
+"""
+
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE)
+"""The simulator's writers in lockstep: a reliable reader (a recorder, a test) sees every
+state of a deterministic run, the last one included."""
 
 MAX_CATCH_UP_S = 1.0
 """Free run steps at most this much simulated time in one timer call; more is dropped."""
@@ -66,12 +78,13 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self._state_pub = self.create_publisher(JointState, '/hyperarm/state', LOOP_QOS)
-        self._moment_pub = self.create_publisher(WrenchStamped, '/hyperarm/tendon_moment',
-                                                 LOOP_QOS)
-        self._backbone_pub = self.create_publisher(Marker, '/hyperarm/backbone', 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._clock_pub = self.create_publisher(Clock, '/clock', 10) if self.lockstep else None
+        writer_qos = LOCKSTEP_QOS if self.lockstep else LOOP_QOS
+        self._state_pub = lean_publisher(self, JointState, '/hyperarm/state', writer_qos)
+        self._moment_pub = lean_publisher(self, WrenchStamped, '/hyperarm/tendon_moment',
+                                          writer_qos)
+        self._backbone_pub = lean_publisher(self, Marker, '/hyperarm/backbone', 10)
+        self._diag_pub = lean_publisher(self, DiagnosticArray, '/diagnostics', 10)
+        self._clock_pub = lean_publisher(self, Clock, '/clock', 10) if self.lockstep else None
         self._command_sub = self.create_subscription(
             WrenchStamped, '/hyperarm/tendon_moment_cmd', self._on_command, LOOP_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)

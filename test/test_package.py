@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The ament_python package: what colcon builds and what ``ros2 run`` and launch rely on."""
 
+import ast
 import json
 import os
 from pathlib import Path
@@ -42,9 +43,34 @@ def install_tree(tmp_path_factory) -> Path:
     return work / 'install'
 
 
-def test_colcon_installs_executables_where_ros2_run_looks(install_tree):
-    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / 'hyperarm'
+@pytest.mark.parametrize('name', ['hyperarm', 'sim_node', 'controller_node'])
+def test_colcon_installs_executables_where_ros2_run_looks(install_tree, name):
+    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / name
     assert exe.is_file() and os.access(exe, os.X_OK)
+
+
+def test_installed_node_executable_starts_and_validates(install_tree):
+    """Run what ``ros2 run hyperarm sim_node --ros-args -p dt:=1.0`` runs: a clear refusal."""
+    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / 'sim_node'
+    proc = subprocess.run([str(exe), '--ros-args', '-p', 'dt:=1.0'], capture_output=True,
+                          text=True, timeout=120,
+                          env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith('hyperarm_sim: error: dt: must be below the CFL')
+
+
+def test_launch_file_is_installed_and_starts_both_nodes(install_tree):
+    """Check the launch file: launch is not on PyPI, so its structure and executables."""
+    launch = install_tree / 'hyperarm' / 'share' / 'hyperarm' / 'launch' / 'hyperarm.launch.py'
+    tree = ast.parse(launch.read_text())
+    functions = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in functions
+    nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, 'id', None) == 'Node']
+    executables = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
+    assert executables == {'sim_node', 'controller_node'}
+    for exe in executables:
+        assert (install_tree / 'hyperarm' / 'lib' / 'hyperarm' / exe).is_file()
 
 
 def test_colcon_installs_params_and_the_ament_index_marker(install_tree):

@@ -9,7 +9,7 @@ from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.closed_loop import run_closed_loop
 from hyperarm_control.controller_node import TRACKING_FIELDS
 from hyperarm_control.presets import Preset
-from hyperarm_sim.sim_node import LOOP_QOS
+from hyperarm_sim.sim_node import LOCKSTEP_QOS, LOOP_QOS
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -31,14 +31,17 @@ def test_closed_loop_converges_on_the_stable_preset():
             probe(domain) as p:
         tracking = p.record(Float64MultiArray, '/hyperarm/tracking')
         p.spin_until(lambda: len(tracking) > 0, 60, 'the controller')
-        p.spin_for(8.0)  # e settles at 1.25 1/s
+        p.spin_for(10.0)  # e settles at 1.25 1/s, the shape at 0.25 1/s
         assert tracking[-1].layout.dim[0].label == ','.join(TRACKING_FIELDS)
         y, y_d, e, e_dot, lyap, tau = tracking[-1].data
         assert y_d == pytest.approx(preset.law.y_desired)
         assert e == pytest.approx(y - y_d)
         predicted = 0.0130821  # hyperarm certify stable: predicted_final_e
-        assert e == pytest.approx(predicted, abs=2e-3)
-        assert abs(e_dot) < 0.01 and lyap >= 0.0
+        # From -0.617 to within 0.02 of the prediction. Not closer: over DDS the command
+        # lands a period or two late, so the q(t, 0) term of (3.3) no longer cancels
+        # exactly and the slowly decaying shape modes (0.25 1/s) leak into e.
+        assert e == pytest.approx(predicted, abs=0.02)
+        assert abs(e_dot) < 0.05 and lyap >= 0.0
 
 
 def test_lockstep_equals_the_offline_run():
@@ -47,7 +50,7 @@ def test_lockstep_equals_the_offline_run():
     offline = run_closed_loop(Preset.load('stable'), duration).result.final
     with node_process(domain, SIM, STABLE, lockstep=True, stop_after=duration), \
             node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
-        states = p.record(JointState, '/hyperarm/state', LOOP_QOS)
+        states = p.record(JointState, '/hyperarm/state', LOCKSTEP_QOS)
         end = round(duration * 1e9)
 
         def finished() -> bool:

@@ -1,0 +1,37 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Start the simulator and the controller on one params file.
+
+    ros2 launch hyperarm hyperarm.launch.py
+    ros2 launch hyperarm hyperarm.launch.py params_file:=/path/to/preset.yaml lockstep:=true
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Describe the two nodes and their arguments."""
+    share = get_package_share_directory('hyperarm')
+    params = LaunchConfiguration('params_file')
+    lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
+    return LaunchDescription([
+        DeclareLaunchArgument(
+            'params_file', default_value=os.path.join(share, 'params', 'stable.yaml'),
+            description='ROS params file with the /**, hyperarm_sim and hyperarm_controller '
+                        'sections (default: the certified-stable preset)'),
+        DeclareLaunchArgument(
+            'lockstep', default_value='false',
+            description='true: the simulator owns /clock and waits for every command'),
+        Node(package='hyperarm', executable='sim_node', name='hyperarm_sim',
+             parameters=[params, {'lockstep': lockstep}], output='screen'),
+        Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',
+             parameters=[params], output='screen'),
+    ])
