@@ -70,18 +70,26 @@ def node_process(domain: int, module: str, params: str | Path, **overrides
     overlay = overlay_file(NODE_SECTIONS[module], overrides) if overrides else None
     if overlay:
         args += ['--params-file', str(overlay)]
-    proc = subprocess.Popen(args, env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    log = tempfile.TemporaryFile('w+')  # a pipe nobody reads could fill and block the node
+    proc = subprocess.Popen(args, env=ros_env(domain), stdout=log, stderr=subprocess.STDOUT,
+                            text=True)
+    proc.stdout = log
     try:
         yield proc
+    except BaseException:
+        stop(proc)
+        log.seek(0)
+        print(f'--- {module} output ---\n{log.read()[-4000:]}')  # shown by pytest on failure
+        raise
     finally:
         stop(proc)
+        log.close()
         if overlay:
             overlay.unlink()
 
 
-def stop(proc: subprocess.Popen, grace: float = 10.0) -> str:
-    """End ``proc`` (SIGINT, then SIGKILL after ``grace`` s); return what it printed."""
+def stop(proc: subprocess.Popen, grace: float = 10.0) -> None:
+    """End ``proc``: SIGINT, then SIGKILL after ``grace`` s."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
@@ -89,7 +97,12 @@ def stop(proc: subprocess.Popen, grace: float = 10.0) -> str:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-    return proc.stdout.read() if proc.stdout else ''
+
+
+def output(proc: subprocess.Popen) -> str:
+    """Return everything ``proc`` (started by node_process) has printed so far."""
+    proc.stdout.seek(0)
+    return proc.stdout.read()
 
 
 class Probe:

@@ -10,7 +10,7 @@ from hyperarm_control.presets import Preset
 from hyperarm_sim.sim_node import LOOP_QOS
 import numpy as np
 import pytest
-from ros_harness import diagnostic_values, new_domain, node_process, probe, ROOT, stop
+from ros_harness import diagnostic_values, new_domain, node_process, output, probe, ROOT
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
@@ -116,7 +116,7 @@ def test_bad_parameter_is_one_line_and_exit_2():
     domain = new_domain()
     with node_process(domain, SIM, STABLE, dt=0.05) as proc:
         proc.wait(60)
-        out = stop(proc)
+        out = output(proc)
     assert proc.returncode == 2
     assert out.strip() == ('hyperarm_sim: error: dt: must be below the CFL limit '
                            'ds/sqrt(EI/I_rho) = 0.00816497 s for 101 nodes (got 0.05)')
