@@ -28,7 +28,7 @@ from hyperarm_sim.ros_support import (declare_schema, doubles, lean_publisher,
 from hyperarm_sim.stepper import VerletStepper
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -46,9 +46,14 @@ again.
 """
 
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE)
-"""The simulator's writers in lockstep: a reliable reader (a recorder, a test) sees every
-state of a deterministic run, the last one included."""
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""
+The simulator's writers in lockstep: reliable and transient-local.
+
+A reliable reader (a recorder, a test) sees every state of a deterministic run, and one
+that joins late, even after the run has finished, still gets the last ten states.
+"""
 
 MAX_CATCH_UP_S = 1.0
 """Free run steps at most this much simulated time in one timer call; more is dropped."""

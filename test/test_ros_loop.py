@@ -48,15 +48,20 @@ def test_lockstep_equals_the_offline_run():
     domain = new_domain()
     duration = 1.0
     offline = run_closed_loop(Preset.load('stable'), duration).result.final
-    with node_process(domain, SIM, STABLE, lockstep=True, stop_after=duration), \
+    with node_process(domain, SIM, STABLE, lockstep=True, stop_after=duration,
+                      diagnostics_period=0.1), \
             node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
-        states = p.record(JointState, '/hyperarm/state', LOCKSTEP_QOS)
-        end = round(duration * 1e9)
+        diags = p.record(DiagnosticArray, '/diagnostics')
 
         def finished() -> bool:
-            return bool(states) and states[-1].header.stamp.sec * 10**9 \
-                + states[-1].header.stamp.nanosec >= end
+            return any(s.name == 'hyperarm_sim: loop' and s.message.startswith('finished')
+                       for m in diags for s in m.status)
         p.spin_until(finished, 120, f'the lockstep run to reach t = {duration} s')
+        # Subscribe only now: the transient-local writer still hands over the last state.
+        states = p.record(JointState, '/hyperarm/state', LOCKSTEP_QOS)
+        end = round(duration * 1e9)
+        p.spin_until(lambda: any(s.header.stamp.sec * 10**9 + s.header.stamp.nanosec == end
+                                 for s in states), 30, 'the final state')
         last = states[-1]
     assert last.header.stamp.sec == 1 and last.header.stamp.nanosec == 0
     np.testing.assert_allclose(np.array(last.position), offline.q, rtol=0, atol=1e-12)
