@@ -17,9 +17,10 @@ import os
 from pathlib import Path
 import platform
 import random
+import sys
 import tempfile
 
-from hyperarm_control.demo import run_loop
+from hyperarm_control.demo import DemoError, run_loop
 from hyperarm_control.presets import Preset
 
 
@@ -31,11 +32,16 @@ def main() -> None:
                         help='lockstep [s, simulated]')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(150, 200)))
+    # Linux: domains above 101 map to ports in the ephemeral range, which can collide.
+    os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(60, 100)))
     params = Path(Preset.load(args.preset).source)
     with tempfile.TemporaryDirectory() as tmp:
-        free = run_loop(params, args.duration, False, Path(tmp) / 'free', track=False)
-        lock = run_loop(params, args.lockstep_duration, True, Path(tmp) / 'lock', track=False)
+        try:
+            free = run_loop(params, args.duration, False, Path(tmp) / 'free', track=False)
+            lock = run_loop(params, args.lockstep_duration, True, Path(tmp) / 'lock',
+                            track=False)
+        except DemoError as err:
+            sys.exit(f'bench_loop: {err}')
     f, s = free.sim_diagnostics, lock.sim_diagnostics
     report = {
         'date': date.today().isoformat(), 'machine': platform.processor() or 'unknown',
