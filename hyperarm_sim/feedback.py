@@ -62,11 +62,6 @@ class LinearFeedback:
         zeros = np.zeros(nodes)
         return cls(float(tau), zeros, zeros, limit)
 
-    @property
-    def is_constant(self) -> bool:
-        """Whether this is open loop (no state dependence)."""
-        return not (self.gain_q.any() or self.gain_v.any())
-
     def unclipped(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Evaluate the law before the actuator limit; q and v may carry batch axes."""
         return self.offset + np.asarray(q) @ self.gain_q + np.asarray(v) @ self.gain_v
