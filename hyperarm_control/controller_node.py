@@ -34,8 +34,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-TRACKING_FIELDS = ('y', 'y_d', 'e', 'e_dot', 'V', 'tau')
-"""Order of /hyperarm/tracking's data; its layout's one dimension carries these labels."""
+TRACKING_FIELDS = ('y', 'y_d', 'e', 'e_dot', 'V', 'tau', 't')
+"""Order of /hyperarm/tracking's data, t being the answered state's stamp [s] (the message
+type has no header); its layout's one dimension carries these labels."""
 
 LAW_PARAMETERS = ('k1', 'k2', 'tau_d', 'tau_limit', 'desired.amplitude', 'desired.wavenumber')
 
@@ -68,6 +69,7 @@ class ControllerNode(Node):
 
         self._last_q: np.ndarray | None = None
         self.states = self.rejected = self.commands = 0
+        self._tracking_every = max(1, self.values['tracking_every'])
         self._command = WrenchStamped()
         self._command.header.frame_id = 'hyperarm_tip'
         self._tracking = Float64MultiArray()
@@ -160,14 +162,17 @@ class ControllerNode(Node):
         self._command.wrench.torque.z = tau
         self._command_pub.publish(self._command)
         self.commands += 1
+        self._last_q = q
+        if (self.commands - 1) % self._tracking_every:  # states 0, n, 2n, ...
+            return
         e = float(law.error(q))
         e_dot = float(self.output(v))
         e_ddot = float(self.output(self.model.acceleration(q, v, tau)))
         weights = self.certificate.weights
         v_lyap = float(lyapunov(weights, self.model.arm.inertia_density, e, e_dot, e_ddot))
-        self._tracking.data = [e + law.y_desired, law.y_desired, e, e_dot, v_lyap, tau]
+        t = stamp.sec + stamp.nanosec * 1e-9
+        self._tracking.data = [e + law.y_desired, law.y_desired, e, e_dot, v_lyap, tau, t]
         self._tracking_pub.publish(self._tracking)
-        self._last_q = q
 
     # --- diagnostics ---------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:

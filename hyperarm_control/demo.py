@@ -18,14 +18,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.metrics import settling_time
-from hyperarm_sim.params import (CONTROLLER_NODE, defaults, read_params_file, SIM_NODE,
-                                 SimSettings)
+from hyperarm_sim.params import CONTROLLER_NODE, SIM_NODE
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 import yaml
 
@@ -47,7 +45,6 @@ class Observed:
     tau: list[float] = field(default_factory=list)
     sim_diagnostics: dict[str, str] = field(default_factory=dict)
     diagnostics_seen: int = 0
-    clock_s: float = 0.0
 
 
 def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict) -> Path:
@@ -94,20 +91,18 @@ class _Watcher:
         self.executor.add_node(self.node)
         self.seen = Observed()
         self.lockstep = lockstep
-        self._start = time.monotonic()
+        self._t0 = 0.0
         if track:
             self.node.create_subscription(Float64MultiArray, '/hyperarm/tracking',
                                           self._on_tracking, 100)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       10)
-        if lockstep:
-            self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
 
     def _on_tracking(self, msg: Float64MultiArray) -> None:
         seen = self.seen
-        if not seen.t:
-            self._start = time.monotonic()
-        seen.t.append(seen.clock_s if self.lockstep else time.monotonic() - self._start)
+        if not seen.t and not self.lockstep:
+            self._t0 = msg.data[6]  # free run: wall stamps, counted from the first seen
+        seen.t.append(msg.data[6] - self._t0)  # lockstep: the simulated time itself
         seen.e.append(msg.data[2])
         seen.tau.append(msg.data[5])
 
@@ -117,9 +112,6 @@ class _Watcher:
                 self.seen.sim_diagnostics = {kv.key: kv.value for kv in status.values}
                 self.seen.sim_diagnostics['message'] = status.message
                 self.seen.diagnostics_seen += 1
-
-    def _on_clock(self, msg: Clock) -> None:
-        self.seen.clock_s = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def spin_until(self, done, timeout: float, procs: list[subprocess.Popen], what: str
                    ) -> None:
@@ -183,9 +175,6 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
 def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path) -> dict:
     """Run the demo loop and return its summary; the tracking series goes to run_dir."""
     seen = run_loop(params, duration, lockstep, run_dir)
-    if lockstep:  # one tracking message per control period, from t = 0
-        period = SimSettings.from_values({**defaults(), **read_params_file(params)})
-        seen.t = list(np.arange(len(seen.e)) * period.control_period)
     np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
                         tau=np.asarray(seen.tau))
     return summarise(seen, lockstep)
@@ -197,9 +186,9 @@ def summarise(seen: Observed, lockstep: bool) -> dict:
     t, e = np.asarray(seen.t), np.asarray(seen.e)
     return {
         'mode': 'lockstep' if lockstep else 'free_run',
-        'duration_s': float(t[-1] - t[0]) if t.size else 0.0,
+        'duration_s': float(t[-1] - (0.0 if lockstep else t[0])) if t.size else 0.0,
         'final_e': float(e[-1]) if e.size else float('nan'),
-        'settling_time_s': settling_time(t, e),
+        'settling_time_s': settling_time(t, e, start=0.0 if lockstep else None),
         'latency_p50_ms': float(diag.get('latency_p50_ms', 'nan')),
         'latency_p99_ms': float(diag.get('latency_p99_ms', 'nan')),
         'lost_commands': int(diag.get('lost_commands', 0)),

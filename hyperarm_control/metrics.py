@@ -5,9 +5,10 @@
 import numpy as np
 
 
-def settling_time(t: np.ndarray, e: np.ndarray, band: float = 0.02) -> float:
+def settling_time(t: np.ndarray, e: np.ndarray, band: float = 0.02,
+                  start: float | None = None) -> float:
     """
-    Return the time from t[0] after which e stays within ``band`` of its final value.
+    Return the time from ``start`` (default t[0]) after which e stays within ``band`` of its end.
 
     The band is relative to the largest excursion from the final value, |e - e_final|, so a
     run that starts at rest on its target settles at once. NaN for fewer than two samples.
@@ -19,5 +20,6 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float = 0.02) -> float:
     limit = band * deviation.max()
     outside = np.nonzero(deviation > limit)[0]
     if outside.size == 0:
-        return 0.0
-    return float(t[min(outside[-1] + 1, t.size - 1)] - t[0])
+        return 0.0 if start is None else float(t[0] - start)
+    origin = t[0] if start is None else start
+    return float(t[min(outside[-1] + 1, t.size - 1)] - origin)

@@ -89,6 +89,8 @@ SCHEMA: tuple[Field, ...] = (
     Field((CONTROLLER_NODE, SIM_NODE), 'tau_limit', float, math.inf,
           'actuator limit |tau| [N m]; the controller clips its command, the simulator the '
           'moment it applies'),
+    Field((CONTROLLER_NODE,), 'tracking_every', int, 10,
+          'publish /hyperarm/tracking for every n-th state (1: all; 10: 100 Hz at 1 kHz)'),
     Field((CONTROLLER_NODE,), 'enforce_gain_conditions', bool, True,
           'reject live gain changes that break the gain conditions', True),
 )

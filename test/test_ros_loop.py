@@ -33,7 +33,8 @@ def test_closed_loop_converges_on_the_stable_preset():
         p.spin_until(lambda: len(tracking) > 0, 60, 'the controller')
         p.spin_for(10.0)  # e settles at 1.25 1/s, the shape at 0.25 1/s
         assert tracking[-1].layout.dim[0].label == ','.join(TRACKING_FIELDS)
-        y, y_d, e, e_dot, lyap, tau = tracking[-1].data
+        y, y_d, e, e_dot, lyap, tau, stamp = tracking[-1].data
+        assert stamp > tracking[0].data[6]
         assert y_d == pytest.approx(preset.law.y_desired)
         assert e == pytest.approx(y - y_d)
         predicted = 0.0130821  # hyperarm certify stable: predicted_final_e
