@@ -7,6 +7,7 @@ from datetime import datetime
 import json
 import math
 from pathlib import Path
+import signal
 import sys
 from typing import Sequence
 
@@ -170,11 +171,16 @@ def _simulate(args, spec: str) -> int:
     return 0
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _demo(args) -> int:
     from hyperarm_control import figures
     from hyperarm_control.demo import DemoError, run_demo
     from hyperarm_control.presets import Preset
     preset = Preset.load(args.preset)
+    signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
     try:
         summary = run_demo(Path(preset.source), args.duration, args.lockstep, args.out)
     except DemoError as err:

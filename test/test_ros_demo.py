@@ -1,0 +1,62 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""``hyperarm demo`` end to end: its JSON summary, and Ctrl-C leaving no process behind."""
+
+import json
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from ros_harness import new_domain, ros_env
+
+pytestmark = pytest.mark.ros
+EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
+SUMMARY_KEYS = {'final_e', 'settling_time_s', 'latency_p50_ms', 'latency_p99_ms',
+                'lost_commands', 'bag'}
+
+
+def children_of(run_dir: Path) -> list[str]:
+    """
+    Return the processes still running with ``run_dir`` in their arguments.
+
+    That is the demo itself (``--out``) and both nodes (their override file lives there).
+    """
+    found = subprocess.run(['pgrep', '-f', str(run_dir)], capture_output=True, text=True)
+    return found.stdout.split()
+
+
+def test_demo_lockstep_json_summary(tmp_path):
+    proc = subprocess.run([EXE, 'demo', '--lockstep', '--duration', '2', '--json', '--out',
+                           str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert SUMMARY_KEYS <= summary.keys() and summary['bag'] is None
+    assert summary['lost_commands'] == 0 and summary['answered_commands'] == 2001
+    assert summary['duration_s'] == pytest.approx(2.0)
+    assert (tmp_path / 'error.png').is_file() and not children_of(tmp_path)
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_interrupting_the_demo_stops_every_process(tmp_path, signum):
+    proc = subprocess.Popen([EXE, 'demo', '--duration', '120', '--out', str(tmp_path)],
+                            env=ros_env(new_domain()), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(children_of(tmp_path)) < 3:  # the demo and both nodes are up
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.2)
+        time.sleep(2.0)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert err.strip() == 'hyperarm demo: interrupted; every process it started is stopped'
+    assert not children_of(tmp_path)
