@@ -56,7 +56,6 @@ class ControllerNode(Node):
         self.law = PDLaw.from_values(arm, self.output, self.values)
         self._refuse_broken_gains(self.law)
         self.certificate: Certificate = certify(self.model, self.law)
-        self._certifying: Future | None = None
         self._background = ThreadPoolExecutor(max_workers=1, thread_name_prefix='certify')
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -132,8 +131,7 @@ class ControllerNode(Node):
         def done(future: Future) -> None:
             if law is self.law and future.exception() is None:
                 self.certificate = future.result()
-        self._certifying = self._background.submit(certify, self.model, law)
-        self._certifying.add_done_callback(done)
+        self._background.submit(certify, self.model, law).add_done_callback(done)
 
     # --- loop ----------------------------------------------------------------------------
     def _on_state(self, msg: JointState) -> None:

@@ -53,9 +53,3 @@ class LoopStats:
     def max_ms(self) -> float:
         """Largest latency [ms]."""
         return max(self.latencies_ns) * 1e-6 if self.latencies_ns else float('nan')
-
-    def reset(self) -> None:
-        """Forget everything."""
-        self.latencies_ns.clear()
-        self._pending.clear()
-        self.lost = self.late = 0
