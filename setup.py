@@ -19,7 +19,8 @@ setup(
         ('share/' + PACKAGE + '/params', glob('params/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyYAML', 'matplotlib', 'tqdm'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyYAML', 'matplotlib', 'tqdm',
+                      'mcap', 'mcap-ros2-support', 'rosbags'],
     zip_safe=False,
     maintainer='hyperarm maintainers',
     maintainer_email='hyperarm-maintainers@example.org',
@@ -31,6 +32,8 @@ setup(
             'hyperarm = hyperarm_control.cli:main',
             'sim_node = hyperarm_sim.sim_node:main',
             'controller_node = hyperarm_control.controller_node:main',
+            'recorder_node = hyperarm_control.recorder_node:main',
+            'analysis_node = hyperarm_control.analysis_node:main',
         ],
     },
 )

@@ -11,6 +11,9 @@ import signal
 import sys
 from typing import Sequence
 
+from hyperarm_control.bag_reader import BagReadError
+from hyperarm_control.bag_writer import BagWriteError
+from hyperarm_control.run_analysis import AnalysisError
 from hyperarm_sim.errors import ParameterError
 import numpy as np
 
@@ -26,7 +29,8 @@ examples:
   hyperarm certify paper_section4            is the paper's closed loop stable? (it is not)
   hyperarm certify stable --set k1=30 --json
   hyperarm simulate stable --duration 20 --out runs/stable
-  hyperarm demo --json                       sim and controller over DDS, 10 s
+  hyperarm demo --json                       sim and controller over DDS, 10 s, recorded
+  hyperarm analyze runs/<timestamp> --plots runs/<timestamp>/plots
 """
 
 
@@ -99,8 +103,37 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--offline', action='store_true',
                       help='no ROS: the offline closed loop, as `hyperarm simulate`')
     demo.add_argument('--out', type=Path, metavar='DIR',
-                      help='run directory (default: runs/<timestamp>)')
+                      help='run directory, which is also the bag (default: runs/<timestamp>)')
+    demo.add_argument('--no-record', action='store_true',
+                      help='do not start the recorder (no bag)')
     demo.add_argument('--json', action='store_true', help='print one JSON line instead')
+
+    analyze = commands.add_parser(
+        'analyze', help='metrics and figures of a recorded run (a bag)',
+        description='Read a bag (a rosbag2 directory or its .mcap file) with the mcap '
+        "libraries, recompute y and e from the recorded states with the bag's own parameters, "
+        'and report settling time, overshoot, final e, IAE/ISE, max |tau|, control effort, '
+        'the fitted decay rate beside the certified one, loop latency and lost commands '
+        '(from the stamps), watchdog events, the observed gravity ratio and every live '
+        'parameter change. A truncated bag is analysed as far as it reads, with a warning.')
+    analyze.add_argument('bag', metavar='BAG', type=Path, help='bag directory or .mcap file')
+    analyze.add_argument('--json', action='store_true', help='print one JSON object instead')
+    analyze.add_argument('--plots', type=Path, metavar='DIR',
+                         help='write state_surface.png (Figure 6), error.png (Figure 7), '
+                         'moment.png, lyapunov.png and backbone.png here')
+    analyze.add_argument('--compare', type=Path, metavar='BAG2',
+                         help='a second run to set beside the first (compare_error.png with '
+                         '--plots)')
+    analyze.add_argument('--params', metavar='PARAMS',
+                         help="params file or preset that overrides the bag's own "
+                         '(for bags recorded without them)')
+
+    recover = commands.add_parser(
+        'recover', help='make a bag whose recorder was killed complete again',
+        description='Rewrite every readable record of a bag cut short (kill -9, power loss) '
+        'into a complete MCAP file with its summary and metadata.yaml. The original file is '
+        'kept as *.mcap.truncated. A complete bag is left alone.')
+    recover.add_argument('bag', metavar='BAG', type=Path, help='bag directory')
     return parser
 
 
@@ -182,7 +215,8 @@ def _demo(args) -> int:
     preset = Preset.load(args.preset)
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
     try:
-        summary = run_demo(Path(preset.source), args.duration, args.lockstep, args.out)
+        summary = run_demo(Path(preset.source), args.duration, args.lockstep, args.out,
+                           record=not args.no_record)
     except DemoError as err:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
         return 1
@@ -202,6 +236,8 @@ def _demo(args) -> int:
           f'{summary["latency_p99_ms"]:.3f} ms, {summary["lost_commands"]} lost commands, '
           f'{summary["answered_commands"]} answered')
     print(f'logs, tracking.npz and error.png in {args.out}')
+    if summary['bag']:
+        print(f'bag (rosbag2, MCAP) in {summary["bag"]}: hyperarm analyze {summary["bag"]}')
     return 0
 
 
@@ -209,6 +245,61 @@ def preset_prediction(preset) -> float:
     """Return the steady e that the certificate predicts for ``preset``."""
     from hyperarm_control.stability import desired_equilibrium
     return desired_equilibrium(preset.model, preset.law).closed_loop_final_e
+
+
+def _analyze(args) -> int:
+    from hyperarm_control.analyze import (analyze_bag, compare_figure, COMPARED,
+                                          report_lines, write_plots)
+    from hyperarm_control.run_analysis import public
+    metrics, warning = analyze_bag(args.bag, args.params)
+    if warning:
+        print(f'hyperarm analyze: warning: {warning}', file=sys.stderr)
+    other = None
+    if args.compare is not None:
+        other, warning = analyze_bag(args.compare, args.params)
+        if warning:
+            print(f'hyperarm analyze: warning: {warning}', file=sys.stderr)
+    written = []
+    if args.plots is not None:
+        written = write_plots(metrics, args.plots, args.bag.name)
+        if other is not None:
+            written.append(compare_figure(args.plots, [(args.bag.name, metrics),
+                                                       (args.compare.name, other)]))
+    if args.json:
+        data = public(metrics)
+        if other is not None:
+            data['compare'] = public(other)
+        print(json.dumps(data))
+        return 0
+    print('\n'.join(report_lines(metrics)))
+    if other is not None:
+        print()
+        print('\n'.join(report_lines(other)))
+        print(f'\n{"metric":<18} {args.bag.name:>16} {args.compare.name:>16}')
+        for key in COMPARED:
+            a, b = public(metrics)[key], public(other)[key]
+            print(f'{key:<18} {_cell(a):>16} {_cell(b):>16}')
+    for path in written:
+        print(f'wrote {path}')
+    return 0
+
+
+def _cell(value) -> str:
+    return 'n/a' if value is None else f'{value:.5g}'
+
+
+def _recover(args) -> int:
+    from hyperarm_control.bag_writer import recover_bag
+    from hyperarm_control.bag_reader import bag_files
+    bag_files(args.bag)  # a missing path or an empty directory: BagReadError
+    result = recover_bag(args.bag)
+    if not result.error:
+        print(f'{args.bag}: already complete ({result.messages} messages); left alone')
+    else:
+        print(f'{args.bag}: recovered {result.messages} messages on {result.topics} topics '
+              f'(the original stopped with {result.error}); the original is kept as '
+              f'{result.backup}')
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -227,13 +318,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == 'simulate':
             return _simulate(args, args.params)
+        if args.command == 'analyze':
+            return _analyze(args)
+        if args.command == 'recover':
+            return _recover(args)
         if args.out is None:
             args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
         if args.offline:
             args.overrides = []
             return _simulate(args, args.preset)
         return _demo(args)
-    except ParameterError as err:
+    except (ParameterError, BagReadError, AnalysisError, BagWriteError) as err:
         print(f'hyperarm {args.command}: error: {err}', file=sys.stderr)
         return 2
     except OSError as err:

@@ -3,9 +3,9 @@
 """
 ``hyperarm demo``: the simulator and the controller as separate processes over DDS.
 
-The demo starts both nodes on one params file, watches the loop through /hyperarm/tracking
-and the simulator's /diagnostics from a small node of its own, and ends every process it
-started, on success, on error and on Ctrl-C.
+The demo starts the recorder, then both nodes, on one params file, watches the loop through
+/hyperarm/tracking and the simulator's /diagnostics from a small node of its own, and ends
+every process it started, on success, on error and on Ctrl-C.
 """
 
 from dataclasses import dataclass, field
@@ -18,6 +18,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.metrics import settling_time
+from hyperarm_control.recorder_node import RECORDER_NODE
 from hyperarm_sim.params import CONTROLLER_NODE, SIM_NODE
 import numpy as np
 import rclpy
@@ -30,6 +31,7 @@ import yaml
 STARTUP_TIMEOUT_S = 120.0
 """Both nodes import numpy, scipy and numba and compile on a cold cache: allow for it."""
 STOP_GRACE_S = 10.0
+CONTROLLER_TOPICS = ('/hyperarm/tendon_moment_cmd', '/hyperarm/tracking')
 
 
 class DemoError(RuntimeError):
@@ -47,15 +49,19 @@ class Observed:
     diagnostics_seen: int = 0
 
 
-def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict) -> Path:
+def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record: bool
+             ) -> Path:
     """Write the node settings the demo adds on top of the preset."""
-    sim = {'lockstep': lockstep, 'diagnostics_period': 0.5, **extra}
+    sim = {'lockstep': lockstep, 'diagnostics_period': 0.5,
+           'wait_for_subscribers': 2 if record else 1, **extra}
     if lockstep:
         sim['stop_after'] = float(duration)
     path = run_dir / 'demo_overrides.yaml'
     path.write_text(yaml.safe_dump({SIM_NODE: {'ros__parameters': sim},
                                     CONTROLLER_NODE: {'ros__parameters':
-                                                      {'diagnostics_period': 1.0}}}))
+                                                      {'diagnostics_period': 1.0}},
+                                    RECORDER_NODE: {'ros__parameters':
+                                                    {'output': str(run_dir)}}}))
     return path
 
 
@@ -113,6 +119,11 @@ class _Watcher:
                 self.seen.sim_diagnostics['message'] = status.message
                 self.seen.diagnostics_seen += 1
 
+    def recorder_follows(self, topics: tuple[str, ...]) -> bool:
+        """Whether the recorder has subscribed to every one of ``topics``."""
+        return all(any(info.node_name == RECORDER_NODE for info in
+                       self.node.get_subscriptions_info_by_topic(topic)) for topic in topics)
+
     def spin_until(self, done, timeout: float, procs: list[subprocess.Popen], what: str
                    ) -> None:
         deadline = time.monotonic() + timeout
@@ -132,30 +143,44 @@ class _Watcher:
 
 
 def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track: bool = True,
-             sim_overrides: dict | None = None) -> Observed:
+             sim_overrides: dict | None = None, record: bool = False) -> Observed:
     """
     Run the loop for ``duration`` seconds (simulated in lockstep) and return what was seen.
 
     With ``track`` False the demo's node listens to /diagnostics only, so the loop runs
-    without a third process decoding 1 kHz messages (for the benchmarks).
+    without a third process decoding 1 kHz messages (for the benchmarks). With ``record``
+    the recorder runs too, started first and stopped last, and run_dir becomes its bag.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', '0')
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {})]
+    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {}, record)]
     procs: list[subprocess.Popen] = []
+    recorder: list[subprocess.Popen] = []
     watcher = _Watcher(env, lockstep, track)
     seen = watcher.seen
     try:
-        procs.append(_start('hyperarm_sim.sim_node', layers, env, run_dir / 'sim.log'))
+        if record:
+            # The recorder first, then the controller, then the simulator, each once the
+            # recorder is seen to follow the one before: DDS discovery here can take up to
+            # 3 s, and the simulator starts stepping as soon as its own two readers are there.
+            recorder.append(_start('hyperarm_control.recorder_node', layers, env,
+                                   run_dir / 'recorder.log'))
+            watcher.spin_until(lambda: RECORDER_NODE in watcher.node.get_node_names(),
+                               STARTUP_TIMEOUT_S, recorder, 'the recorder to start')
         procs.append(_start('hyperarm_control.controller_node', layers, env,
                             run_dir / 'controller.log'))
+        if record:
+            watcher.spin_until(lambda: watcher.recorder_follows(CONTROLLER_TOPICS),
+                               STARTUP_TIMEOUT_S, procs + recorder,
+                               'the recorder to follow the controller')
+        procs.insert(0, _start('hyperarm_sim.sim_node', layers, env, run_dir / 'sim.log'))
 
         def answered() -> int:
             return int(seen.sim_diagnostics.get('answered_commands', 0))
-        watcher.spin_until(lambda: seen.t or answered() > 0, STARTUP_TIMEOUT_S, procs,
-                           'the loop to close')
+        watcher.spin_until(lambda: seen.t or answered() > 0, STARTUP_TIMEOUT_S,
+                           procs + recorder, 'the loop to close')
         if lockstep:
             watcher.spin_until(lambda: seen.sim_diagnostics.get('message', '').startswith(
                 'finished'), 100 * duration + 60, procs, 'the lockstep run to finish')
@@ -168,16 +193,23 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                            'the final loop statistics')
     finally:
         _stop(procs)
+        _stop(recorder)  # last, so that it has every message the nodes sent
         watcher.close()
+    if record and recorder[0].returncode != 0:
+        raise DemoError(f'the recorder exited with code {recorder[0].returncode} (see '
+                        f'{run_dir / "recorder.log"})')
     return seen
 
 
-def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path) -> dict:
-    """Run the demo loop and return its summary; the tracking series goes to run_dir."""
-    seen = run_loop(params, duration, lockstep, run_dir)
+def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
+             record: bool = True) -> dict:
+    """Run the demo loop and return its summary; the tracking series and bag go to run_dir."""
+    seen = run_loop(params, duration, lockstep, run_dir, record=record)
     np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
                         tau=np.asarray(seen.tau))
-    return summarise(seen, lockstep)
+    summary = summarise(seen, lockstep)
+    summary['bag'] = str(run_dir) if record else None
+    return summary
 
 
 def summarise(seen: Observed, lockstep: bool) -> dict:

@@ -4,6 +4,7 @@
 
 from pathlib import Path
 
+import matplotlib
 from matplotlib.figure import Figure
 import numpy as np
 
@@ -65,6 +66,73 @@ def moment_plot(path: Path, t: np.ndarray, tau: np.ndarray, title: str = '') -> 
     ax.set_ylabel('tau [N m]')
     ax.set_title(title or 'Tendon moment tau(t)')
     ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def lyapunov_plot(path: Path, t: np.ndarray, v: np.ndarray, rates: dict[str, float],
+                  title: str = '') -> Path:
+    """Plot V(t) on a log scale with exponential envelopes V(0) exp(-2 rate t)."""
+    fig = Figure(figsize=(7.0, 4.0))
+    ax = fig.add_subplot()
+    positive = v > 0
+    ax.semilogy(t[positive], v[positive], lw=1.5, label='V(t) (3.13)')
+    if positive.any():
+        v0 = v[positive][0]
+        for label, rate in rates.items():
+            if np.isfinite(rate):
+                ax.semilogy(t, v0 * np.exp(-2.0 * rate * (t - t[0])), ls='--', lw=1,
+                            label=f'V(0) exp(-2 x {rate:.3g} t), {label}')
+        ax.set_ylim(bottom=max(v[positive].min(), v0 * 1e-12))
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('V')
+    ax.set_title(title or 'Lyapunov function V(t)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]],
+                  desired: tuple[np.ndarray, np.ndarray] | None = None, title: str = '') -> Path:
+    """Plot backbone snapshots r(s) = (x, z) at the given times, with q_d's backbone."""
+    fig = Figure(figsize=(5.5, 6.0))
+    ax = fig.add_subplot()
+    colours = matplotlib.colormaps['viridis'](np.linspace(0, 1, max(1, len(curves))))
+    for (t, x, z), colour in zip(curves, colours):
+        ax.plot(x, z, color=colour, lw=1.5, label=f't = {t:.3g} s')
+    if desired is not None:
+        ax.plot(*desired, color='crimson', ls='--', lw=1.5, label='q_d')
+    ax.plot([0.0], [0.0], 'ks', label='base')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('z [m]')
+    ax.set_title(title or 'Backbone snapshots')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def compare_plot(path: Path, runs: list[tuple[str, np.ndarray, np.ndarray, list[float]]],
+                 title: str = '') -> Path:
+    """Overlay e(t) of several runs; vertical lines mark each run's parameter changes."""
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.add_subplot()
+    for index, (label, t, e, marks) in enumerate(runs):
+        line, = ax.plot(t, e, lw=1.4, label=label)
+        for k, mark in enumerate(marks):
+            ax.axvline(mark, color=line.get_color(), ls=':', lw=1.2,
+                       label=f'{label}: parameter change' if k == 0 else None)
+    ax.axhline(0.0, color='0.5', lw=0.8)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('e [rad m]')
+    ax.set_title(title or 'e(t), compared')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path

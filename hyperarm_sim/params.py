@@ -72,6 +72,9 @@ SCHEMA: tuple[Field, ...] = (
           'tip moment held while commands are stale [N m]; presets set it to tau_d', True),
     Field((SIM_NODE,), 'stop_after', float, 0.0,
           'stop stepping at this simulated time [s]; 0 runs forever', True, 0.0, 1e9),
+    Field((SIM_NODE,), 'wait_for_subscribers', int, 0,
+          'hold the initial state, unpublished, until /hyperarm/state has this many '
+          'subscribers (the controller, a recorder); lockstep waits for at least one'),
     Field((SIM_NODE,), 'backbone_period', float, 0.05,
           'period of the /hyperarm/backbone marker [s]', False, 1e-3, 60.0),
     Field((SIM_NODE, CONTROLLER_NODE), 'diagnostics_period', float, 1.0,

@@ -45,14 +45,16 @@ RELIABLE on this machine: free-run latency p50 1.47 ms against 2.25 ms, p99 6.8 
 again.
 """
 
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """
-The simulator's writers in lockstep: reliable and transient-local.
+The simulator's writers in lockstep: reliable and transient-local, a second deep.
 
-A reliable reader (a recorder, a test) sees every state of a deterministic run, and one
-that joins late, even after the run has finished, still gets the last ten states.
+A reliable reader (a recorder, a test) sees every state of a deterministic run even if it
+lags by up to 1000 states (a keep-last writer overwrites what is not yet acknowledged, and
+with depth 10 a recorder busy for 10 ms lost states), and one that joins late, even after
+the run has finished, still gets the last thousand.
 """
 
 MAX_CATCH_UP_S = 1.0
@@ -79,6 +81,10 @@ class SimNode(Node):
         self.safe_moment: float = values['safe_moment']
         self.command_timeout: float = values['command_timeout']
         self.stop_after: float = values['stop_after']
+        if values['wait_for_subscribers'] < 0:
+            raise ParameterError('wait_for_subscribers', 'must be >= 0',
+                                 values['wait_for_subscribers'])
+        self.wait_for_subscribers = max(values['wait_for_subscribers'], int(self.lockstep))
         self.period_ns = round(self.settings.control_period * 1e9)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -130,8 +136,7 @@ class SimNode(Node):
         self._last_publish_ns = 0
         self._start_ns = time.monotonic_ns()
         self._finished_ns = 0
-        if self.lockstep:
-            self._started = False  # the first state goes out once the controller is there
+        self._started = False  # the first state goes out once its readers are there
 
     @property
     def stamp_now_ns(self) -> int:
@@ -215,10 +220,17 @@ class SimNode(Node):
             self.get_logger().info(f'finished at t = {self.state.t:.6g} s after {self.ticks} '
                                    f'control periods in {self._wall_s():.3f} s wall')
 
+    def _readers_present(self) -> bool:
+        return self._state_pub.get_subscription_count() >= self.wait_for_subscribers
+
     def _step_free_run(self) -> None:
         if self.diverged or self.finished:
             return
         now = time.monotonic_ns()
+        if not self._started:
+            if not self._readers_present():
+                return
+            self._started, self._start_ns = True, now
         due = (now - self._start_ns) // self.period_ns - self.ticks
         if due <= 0:
             return
@@ -248,8 +260,7 @@ class SimNode(Node):
         if self.diverged or self.finished:
             return
         if not self._started:
-            if self._state_pub.get_subscription_count() and \
-                    self._command_sub.get_publisher_count():
+            if self._readers_present() and self._command_sub.get_publisher_count():
                 self._started = True
                 self._start_ns = time.monotonic_ns()
                 self._publish_state(self.stamp_now_ns)

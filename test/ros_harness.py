@@ -44,7 +44,9 @@ def new_domain() -> int:
 
 
 NODE_SECTIONS = {'hyperarm_sim.sim_node': 'hyperarm_sim',
-                 'hyperarm_control.controller_node': 'hyperarm_controller'}
+                 'hyperarm_control.controller_node': 'hyperarm_controller',
+                 'hyperarm_control.recorder_node': 'hyperarm_recorder',
+                 'hyperarm_control.analysis_node': 'hyperarm_analysis'}
 
 
 def overlay_file(section: str, overrides: dict) -> Path:

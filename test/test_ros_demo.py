@@ -35,7 +35,8 @@ def test_demo_lockstep_json_summary(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert SUMMARY_KEYS <= summary.keys() and summary['bag'] is None
+    assert SUMMARY_KEYS <= summary.keys() and summary['bag'] == str(tmp_path)
+    assert (tmp_path / 'metadata.yaml').is_file()
     assert summary['lost_commands'] == 0 and summary['answered_commands'] == 2001
     assert summary['duration_s'] == pytest.approx(2.0)
     assert (tmp_path / 'error.png').is_file() and not children_of(tmp_path)
@@ -48,7 +49,7 @@ def test_interrupting_the_demo_stops_every_process(tmp_path, signum):
                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while len(children_of(tmp_path)) < 3:  # the demo and both nodes are up
+        while len(children_of(tmp_path)) < 4:  # the demo, the recorder and both nodes are up
             assert time.monotonic() < deadline and proc.poll() is None
             time.sleep(0.2)
         time.sleep(2.0)

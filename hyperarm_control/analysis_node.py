@@ -1,0 +1,117 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The analysis node ``hyperarm_analysis``: a run's metrics computed online from its topics.
+
+Run it beside a live loop, or under ``ros2 bag play`` of a recorded run: it gives the numbers
+``hyperarm analyze`` gives for the bag, because both feed the same decoding
+(:func:`hyperarm_control.bag_reader.decode_stamped`) and the same
+:func:`hyperarm_control.run_analysis.analyse`. The 1 kHz topics are kept serialised
+(``raw=True``) and decoded column-wise when a report is asked for: on ``~/report``
+(std_srvs/Trigger, the JSON in the response's message) and at shutdown, into ``report``.
+
+Latency is measured from the source times the messages carry. Live, that is the loop's
+latency, as in the bag; under ``ros2 bag play`` it is the player's timing, not the loop's.
+"""
+
+import json
+from pathlib import Path
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from hyperarm_control.bag_reader import (COMMAND_TOPIC, decode_stamped, DIAGNOSTICS_TOPIC,
+                                         MOMENT_TOPIC, PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
+from hyperarm_control.run_analysis import analyse, AnalysisError, public, RunRecord
+from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.params import defaults, read_params_file, resolve_preset
+from hyperarm_sim.ros_support import run_node
+from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+ANALYSIS_NODE = 'hyperarm_analysis'
+ANY_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                            reliability=ReliabilityPolicy.BEST_EFFORT)
+"""Best effort matches every writer, live (best effort) or replayed (reliable)."""
+STAMPED = {STATE_TOPIC: JointState, COMMAND_TOPIC: WrenchStamped, MOMENT_TOPIC: WrenchStamped}
+
+
+class AnalysisNode(Node):
+    """Collects a run's topics and reports its metrics."""
+
+    NODE_NAME = ANALYSIS_NODE
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        spec = self.declare_parameter('params_file', '', ParameterDescriptor(
+            description="the run's params file or preset name", read_only=True)).value
+        self.report_path = self.declare_parameter('report', '', ParameterDescriptor(
+            description='write the final report (JSON) here at shutdown', read_only=True)).value
+        if not spec:
+            raise ParameterError('params_file', "is required (the run's params file or preset)")
+        self.values = defaults()
+        self.values.update(read_params_file(resolve_preset(spec)))
+        self.raw: dict[str, list[tuple[int, int, bytes]]] = {topic: [] for topic in STAMPED}
+        self.events: dict[str, list] = {DIAGNOSTICS_TOPIC: [], PARAMETER_EVENTS_TOPIC: []}
+        for topic, cls in STAMPED.items():
+            self.create_subscription(cls, topic, self._keeper(topic), ANY_WRITER_QOS,
+                                     raw=True)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                 self._event_keeper(DIAGNOSTICS_TOPIC), 100)
+        self.create_subscription(ParameterEvent, PARAMETER_EVENTS_TOPIC,
+                                 self._event_keeper(PARAMETER_EVENTS_TOPIC), 1000)
+        self.create_service(Trigger, '~/report', self._on_report)
+
+    def _keeper(self, topic: str):
+        kept = self.raw[topic]
+
+        def keep(data: bytes, info: dict) -> None:
+            kept.append((info['received_timestamp'], info['source_timestamp'], data))
+        return keep
+
+    def _event_keeper(self, topic: str):
+        kept = self.events[topic]
+
+        def keep(msg, info: dict) -> None:
+            kept.append((info['received_timestamp'], msg))
+        return keep
+
+    def report(self) -> dict:
+        """Return the metrics of everything received so far (AnalysisError if too little)."""
+        series = {topic: decode_stamped(topic, messages,
+                                        lambda data, cls=STAMPED[topic]:
+                                        deserialize_message(data, cls))
+                  for topic, messages in self.raw.items()}
+        record = RunRecord.from_topics(dict(self.values), series, self.events)
+        return public(analyse(record))
+
+    def _on_report(self, request: Trigger.Request, response: Trigger.Response
+                   ) -> Trigger.Response:
+        try:
+            response.message = json.dumps(self.report())
+            response.success = True
+        except AnalysisError as err:
+            response.success, response.message = False, str(err)
+        return response
+
+    def destroy_node(self) -> None:
+        """Write the final report, if asked for one and there is a run to report."""
+        if self.report_path:
+            try:
+                Path(self.report_path).write_text(json.dumps(self.report()) + '\n')
+            except AnalysisError as err:
+                print(f'{self.NODE_NAME}: no report: {err}', file=sys.stderr)
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Entry point of ``ros2 run hyperarm analysis_node``."""
+    sys.exit(run_node(AnalysisNode, args))
+
+
+if __name__ == '__main__':
+    main()

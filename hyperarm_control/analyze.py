@@ -1,0 +1,128 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""``hyperarm analyze``: a recorded run's metrics, figures and comparison with another run."""
+
+from pathlib import Path
+from typing import Any
+
+from hyperarm_control import figures
+from hyperarm_control.bag_reader import read_bag
+from hyperarm_control.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.run_analysis import analyse, RunRecord
+from hyperarm_sim.kinematics import backbone
+from hyperarm_sim.params import read_params_file, resolve_preset
+import numpy as np
+
+MAX_LYAPUNOV_SAMPLES = 2000
+BACKBONE_SNAPSHOTS = 6
+
+
+def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], str]:
+    """Read and analyse one bag; return the metrics and a warning ('' if the bag is whole)."""
+    bag = read_bag(Path(path))
+    values = read_params_file(resolve_preset(params)) if params else None
+    metrics = analyse(RunRecord.from_bag(bag, values))
+    metrics['bag'] = str(path)
+    metrics['messages'] = bag.message_count
+    metrics['truncated'] = bool(bag.truncated)
+    warning = ''
+    if bag.truncated:
+        warning = (f'{bag.truncated}; analysed the readable part. `hyperarm recover {path}` '
+                   'rewrites it as a complete bag')
+    return metrics, warning
+
+
+def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Return V(t) (3.13) on up to MAX_LYAPUNOV_SAMPLES states, with the applied moment."""
+    series = metrics['_series']
+    t, q = series['t'], series['q']
+    rows = np.unique(np.linspace(0, t.size - 1, min(t.size, MAX_LYAPUNOV_SAMPLES)).astype(int))
+    preset = series['preset']
+    v_rows = series['v'][rows]
+    tau = np.interp(t[rows], series['tm'], series['tau']) if series['tau'].size else \
+        np.full(rows.size, preset.law.gains.tau_d)
+    e_ddot = error_acceleration(preset.model, preset.law, q[rows], v_rows, tau)
+    weights = series['certificate'].weights
+    value = lyapunov(weights, preset.arm.inertia_density, series['e'][rows],
+                     series['e_dot'][rows], e_ddot)
+    return t[rows], value
+
+
+def backbone_snapshots(preset, t: np.ndarray, q: np.ndarray, count: int = BACKBONE_SNAPSHOTS):
+    """Return (t, x, z) backbones at ``count`` instants across the run, and q_d's (x, z)."""
+    rows = np.unique(np.linspace(0, t.size - 1, min(t.size, count)).astype(int))
+    curves = [(float(t[i]), *backbone(preset.model, q[i])) for i in rows]
+    return curves, backbone(preset.model, preset.law.q_desired)
+
+
+def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
+    """Write the run's PNGs into ``out``: Figures 6 and 7 style, tau, V, backbones."""
+    out.mkdir(parents=True, exist_ok=True)
+    series = metrics['_series']
+    preset, t = series['preset'], series['t']
+    marks = [c.t for c in series['changes']]
+    written = [
+        figures.state_surface(out / 'state_surface.png', t, preset.grid.s, series['q'],
+                              preset.law.q_desired, f'q(t, s), {label}'),
+        figures.error_plot(out / 'error.png', t, series['e'], metrics['predicted_final_e'],
+                           f'e(t), {label}'),
+        figures.moment_plot(out / 'moment.png', series['tm'], series['tau'],
+                            f'applied tendon moment, {label}'),
+    ]
+    tv, value = lyapunov_series(metrics)
+    written.append(figures.lyapunov_plot(
+        out / 'lyapunov.png', tv, value,
+        {'fitted': metrics['decay_rate'], 'certified': metrics['certified_error_decay_rate']},
+        f'V(t), {label}'))
+    curves, desired = backbone_snapshots(preset, t, series['q'])
+    written.append(figures.backbone_plot(out / 'backbone.png', curves, desired,
+                                         f'backbone snapshots, {label}'))
+    if marks:
+        written.append(figures.compare_plot(out / 'error_changes.png',
+                                            [(label, t, series['e'], marks)],
+                                            f'e(t) and live parameter changes, {label}'))
+    return written
+
+
+def compare_figure(out: Path, runs: list[tuple[str, dict[str, Any]]]) -> Path:
+    """Overlay e(t) of the runs, each run's parameter changes marked."""
+    out.mkdir(parents=True, exist_ok=True)
+    return figures.compare_plot(
+        out / 'compare_error.png',
+        [(label, m['_series']['t'], m['_series']['e'], [c.t for c in m['_series']['changes']])
+         for label, m in runs])
+
+
+COMPARED = ('final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise', 'max_abs_tau',
+            'control_effort', 'decay_rate', 'latency_p50_ms', 'latency_p99_ms',
+            'lost_commands')
+
+
+def report_lines(metrics: dict[str, Any]) -> list[str]:
+    """Return the human-readable report of one run."""
+    m = metrics
+
+    def num(key: str, fmt: str = '.4g') -> str:
+        value = m.get(key)
+        return 'n/a' if value is None or (isinstance(value, float) and value != value) \
+            else format(value, fmt)
+    lines = [
+        f'{m["bag"]}: {m["states"]} states over {m["duration_s"]:.4g} s, k1 {m["k1"]:g}, '
+        f'k2 {m["k2"]:g}',
+        f'final e {num("final_e", "+.6g")} (certificate predicts '
+        f'{num("predicted_final_e", "+.6g")}), settling time (2 %) '
+        f'{num("settling_time_s")} s, overshoot {num("overshoot_percent", ".3g")} %',
+        f'IAE {num("iae")}, ISE {num("ise")}, max |tau| {num("max_abs_tau")} N m, control '
+        f'effort {num("control_effort")} N^2 m^2 s',
+        f'decay rate {num("decay_rate")} 1/s fitted; certified: e-dynamics '
+        f'{num("certified_error_decay_rate")} 1/s, full loop abscissa '
+        f'{num("certified_spectral_abscissa", "+.4g")} 1/s',
+        f'loop latency p50 {num("latency_p50_ms", ".3f")} ms, p99 {num("latency_p99_ms", ".3f")}'
+        f' ms, {m["lost_commands"]} lost commands of {m["answered_states"] + m["lost_commands"]}'
+        f', watchdog events {m["watchdog_events"] if m["watchdog_events"] is not None else "n/a"}',
+        f'gravity ratio ||h(q)||/||q|| {num("gravity_ratio")} against eta {num("eta")}',
+    ]
+    for change in m['parameter_changes']:
+        lines.append(f'parameter change at t = {change["t"]:.4g} s: {change["node"]} '
+                     f'{change["name"]} = {change["value"]}')
+    return lines

@@ -1,0 +1,402 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Read a recorded run back from its MCAP file(s), with the mcap libraries only.
+
+One sequential pass with :class:`mcap.stream_reader.StreamReader` reads a complete bag and
+the readable prefix of one whose recorder was killed alike. Chunks are decompressed and
+CRC-checked by the mcap library; their message records are walked here with ``struct``,
+because building one record object per message costs more than everything else together
+(about 15 us against 2 us, bench/bench_bag.py). The 1 kHz topics (state, command, applied
+moment) are decoded column-wise (:mod:`hyperarm_control.cdr_columns`); the rest, and any
+message off the common layout, with mcap-ros2-support's decoder.
+"""
+
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+import struct
+from typing import Any, Callable
+
+from hyperarm_control.bag_writer import PARAMETERS_PREFIX
+from hyperarm_control.cdr_columns import (gather_rows, joint_state_layout, LayoutError,
+                                          StampedLayout, wrench_stamped_layout)
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import get_chunk_data_stream, StreamReader
+from mcap_ros2.decoder import DecoderFactory
+import numba
+import numpy as np
+import yaml
+
+STATE_TOPIC = '/hyperarm/state'
+COMMAND_TOPIC = '/hyperarm/tendon_moment_cmd'
+MOMENT_TOPIC = '/hyperarm/tendon_moment'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+PARAMETER_EVENTS_TOPIC = '/parameter_events'
+
+
+class BagReadError(RuntimeError):
+    """The bag cannot be read or holds no run; the message says why, in one line."""
+
+
+@dataclass
+class TopicInfo:
+    """One recorded topic: its type, offered QoS (as recorded) and message count."""
+
+    name: str
+    msg_type: str
+    qos: list
+    count: int = 0
+
+
+@dataclass
+class StampedSeries:
+    """A stamped topic as columns: header stamp, log and publish times [ns], and fields."""
+
+    stamp_ns: np.ndarray
+    log_ns: np.ndarray
+    publish_ns: np.ndarray
+    fields: dict[str, np.ndarray]
+    rejected: int = 0
+    """Messages that did not fit the topic's layout (e.g. a state of another length)."""
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.size)
+
+
+@dataclass
+class Bag:
+    """What a recorded run holds."""
+
+    path: Path
+    files: list[Path]
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+    series: dict[str, StampedSeries] = field(default_factory=dict)
+    events: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
+    truncated: str = ''
+    """Why reading stopped early ('' for a complete bag)."""
+    message_count: int = 0
+
+    def stamped(self, topic: str) -> StampedSeries | None:
+        """Return a stamped topic's series, or None if the bag has none of it."""
+        series = self.series.get(topic)
+        return series if series is not None and len(series) else None
+
+
+class _Columns:
+    """Collects one stamped topic, chunk by chunk, into columns."""
+
+    def __init__(self, layout_of: Callable[[bytes], StampedLayout],
+                 one_by_one: Callable[[Any], dict[str, Any] | None]) -> None:
+        self._layout_of = layout_of
+        self._one_by_one = one_by_one
+        self.layout: StampedLayout | None = None
+        self.shape: dict[str, tuple] | None = None
+        """Shape of every field; a message that differs is rejected."""
+        self.parts: list[dict[str, np.ndarray]] = []
+        self.rejected = 0
+
+    def add(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, log_ns: np.ndarray,
+            publish_ns: np.ndarray, decode: Callable[[bytes], Any]) -> None:
+        """Take messages buf[starts[i]:ends[i]] of one chunk, in order."""
+        if not starts.size:
+            return
+        if self.layout is None:
+            try:
+                self.layout = self._layout_of(buf[starts[0]:ends[0]].tobytes())
+            except LayoutError:
+                pass  # decoded one by one below, and rejected if they do not fit
+            else:
+                self.shape = {'stamp_ns': ()}
+                self.shape.update({k: () if k in self.layout.scalars else (n,)
+                                   for k, (_, n) in self.layout.doubles.items()})
+        fast_rows = np.zeros(0, dtype=np.int64)
+        columns: dict[str, np.ndarray] = {}
+        if self.layout is not None:
+            length = self.layout.length
+            index = np.nonzero(ends - starts == length)[0]
+            if index.size:
+                fast_rows = index[self.layout.matches(buf, starts[index])]
+                columns = self.layout.columns(buf, starts[fast_rows])
+        is_fast = np.zeros(starts.size, dtype=bool)
+        is_fast[fast_rows] = True
+        slow_rows, slow = [], []
+        for i in np.nonzero(~is_fast)[0]:
+            row = self._decoded(decode, buf[starts[i]:ends[i]].tobytes())
+            if row is None:
+                self.rejected += 1
+            else:
+                slow_rows.append(i)
+                slow.append(row)
+        if not fast_rows.size and not slow:
+            return
+        rows = np.concatenate([fast_rows, np.asarray(slow_rows, dtype=np.int64)])
+        order = np.argsort(rows, kind='stable')
+        part = {}
+        for name in (columns or slow[0]):
+            pieces = [columns[name]] if columns else []
+            if slow:
+                pieces.append(np.array([r[name] for r in slow]))
+            part[name] = np.concatenate(pieces)[order]
+        kept = rows[order]
+        part['log_ns'], part['publish_ns'] = log_ns[kept], publish_ns[kept]
+        self.parts.append(part)
+
+    def _decoded(self, decode, data: bytes) -> dict[str, Any] | None:
+        try:
+            row = self._one_by_one(decode(data))
+        except Exception:  # noqa: B902 - any undecodable message is rejected, not fatal
+            return None
+        if row is None:
+            return None
+        if self.shape is None:
+            self.shape = {k: np.shape(v) for k, v in row.items()}
+        return row if all(np.shape(row[k]) == size for k, size in self.shape.items()) else None
+
+    def series(self) -> StampedSeries:
+        if not self.parts:
+            empty = np.zeros(0, dtype=np.int64)
+            return StampedSeries(empty, empty, empty, {}, self.rejected)
+        joined = {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+        return StampedSeries(joined.pop('stamp_ns'), joined.pop('log_ns'),
+                             joined.pop('publish_ns'), joined, self.rejected)
+
+
+def _joint_state_row(msg) -> dict[str, Any]:
+    return {'stamp_ns': msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+            'position': np.asarray(msg.position, dtype=float),
+            'velocity': np.asarray(msg.velocity, dtype=float),
+            'effort': np.asarray(msg.effort, dtype=float)}
+
+
+def _wrench_row(msg) -> dict[str, Any]:
+    return {'stamp_ns': msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+            'torque_z': float(msg.wrench.torque.z)}
+
+
+STAMPED_TOPICS = {
+    STATE_TOPIC: (joint_state_layout, _joint_state_row),
+    COMMAND_TOPIC: (wrench_stamped_layout, _wrench_row),
+    MOMENT_TOPIC: (wrench_stamped_layout, _wrench_row),
+}
+EVENT_TOPICS = (DIAGNOSTICS_TOPIC, PARAMETER_EVENTS_TOPIC)
+
+
+def decode_stamped(topic: str, messages: list[tuple[int, int, bytes]],
+                   decode: Callable[[bytes], Any]) -> StampedSeries:
+    """
+    Decode (log time, publish time, serialised message) triples of a stamped topic.
+
+    The same column decoding as a bag's, for messages that arrived over DDS (the analysis
+    node); ``decode`` deserialises a message off the common layout.
+    """
+    columns = _Columns(*STAMPED_TOPICS[topic])
+    if messages:
+        lengths = np.array([len(m[2]) for m in messages], dtype=np.int64)
+        ends = np.cumsum(lengths)
+        buf = np.frombuffer(b''.join(m[2] for m in messages), dtype=np.uint8)
+        times = np.array([m[:2] for m in messages], dtype=np.int64)
+        columns.add(buf, ends - lengths, ends, times[:, 0], times[:, 1], decode)
+    return columns.series()
+
+
+def bag_files(path: Path) -> list[Path]:
+    """Return the MCAP file(s) of a bag directory or the file itself; BagReadError if none."""
+    path = Path(path)
+    if not path.exists():
+        raise BagReadError(f'{path}: no such file or directory')
+    if path.is_file():
+        return [path]
+    meta = path / 'metadata.yaml'
+    if meta.is_file():
+        try:
+            info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+            listed = [path / name for name in info['relative_file_paths']]
+        except (yaml.YAMLError, KeyError, TypeError):
+            listed = []
+        if listed and all(p.is_file() for p in listed):
+            return listed
+    files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise BagReadError(f'{path}: no .mcap file in this directory, so not a bag')
+    return files
+
+
+def read_bag(path: Path, topics: set[str] | None = None) -> Bag:
+    """
+    Read a bag (directory or .mcap file); BagReadError if it holds nothing readable.
+
+    ``topics`` limits which stamped and event topics are decoded (default: all known).
+    """
+    files = bag_files(path)
+    bag = Bag(Path(path), files)
+    wanted = set(STAMPED_TOPICS) | set(EVENT_TOPICS) if topics is None else set(topics)
+    for file in files:
+        _read_file(file, bag, wanted)
+    return bag
+
+
+def _read_file(file: Path, bag: Bag, wanted: set[str]) -> None:
+    if file.stat().st_size == 0:
+        raise BagReadError(f'{file}: empty file, not an MCAP bag')
+    reader = _FileReader(bag, wanted)
+    with file.open('rb') as stream:
+        if stream.read(8) != b'\x89MCAP0\r\n':
+            raise BagReadError(f'{file}: not an MCAP file (no MCAP magic at its start)')
+        stream.seek(0)
+        try:
+            for record in _Records(stream, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    reader.chunk(record)
+                elif isinstance(record, Header) and record.profile != 'ros2':
+                    raise BagReadError(f'{file}: MCAP profile {record.profile!r}, not a ROS 2 '
+                                       'bag (profile ros2)')
+                else:
+                    reader.record(record)
+        except (McapError, ValueError, EOFError) as err:
+            if bag.message_count == 0 and not reader.channels:
+                raise BagReadError(f'{file}: unreadable MCAP ({type(err).__name__}'
+                                   f'{": " + str(err) if str(err) else ""})') from None
+            bag.truncated = (f'{file.name} ends early ({type(err).__name__}) after '
+                             f'{bag.message_count} messages')
+    reader.finish()
+
+
+class _Records(StreamReader):
+    """mcap's StreamReader, passing over message indexes, which a sequential read never uses."""
+
+    def _read_record(self, opcode: int, length: int):
+        if opcode == Opcode.MESSAGE_INDEX:
+            return None  # the caller skips the record's bytes
+        return super()._read_record(opcode, length)
+
+
+_MESSAGE_HEAD = 22
+"""Channel id (2), sequence (4), log time (8) and publish time (8) before a message's data."""
+
+
+@numba.njit(cache=True)
+def walk_records(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return opcode, body start and end of each record in an MCAP chunk's records.
+
+    Compiled: a chunk of a 1 kHz run holds about 500 records, and a Python loop over them
+    costs more than decoding their contents.
+    """
+    count, pos = 0, 0
+    while pos + 9 <= buf.size:
+        length = 0
+        for k in range(8):
+            length |= np.int64(buf[pos + 1 + k]) << (8 * k)
+        pos += 9 + length
+        count += 1
+    opcodes = np.empty(count, dtype=np.uint8)
+    bodies = np.empty(count, dtype=np.int64)
+    ends = np.empty(count, dtype=np.int64)
+    pos = 0
+    for i in range(count):
+        length = 0
+        for k in range(8):
+            length |= np.int64(buf[pos + 1 + k]) << (8 * k)
+        opcodes[i] = buf[pos]
+        bodies[i] = pos + 9
+        ends[i] = pos + 9 + length
+        pos += 9 + length
+    return opcodes, bodies, ends
+
+
+class _FileReader:
+    """Routes one MCAP file's records to the bag: channels, columns, events, parameters."""
+
+    def __init__(self, bag: Bag, wanted: set[str]) -> None:
+        self.bag = bag
+        self.wanted = wanted
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.decoders: dict[int, Callable[[bytes], Any]] = {}
+        self.collectors: dict[int, _Columns] = {}
+        self.factory = DecoderFactory()
+
+    def chunk(self, chunk: Chunk) -> None:
+        """Route a chunk's records; its messages go to the columns as index arrays."""
+        stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+        buf = np.frombuffer(stream.read(size), dtype=np.uint8)
+        opcodes, bodies, ends = walk_records(buf)
+        if ends.size and ends[-1] > size:
+            raise McapError('a chunk record runs past the end of its chunk')
+        for i in np.nonzero(opcodes != Opcode.MESSAGE)[0]:
+            if opcodes[i] in (Opcode.CHANNEL, Opcode.SCHEMA):
+                inner = ReadDataStream(BytesIO(buf[bodies[i]:ends[i]].tobytes()))
+                self.record(Channel.read(inner) if opcodes[i] == Opcode.CHANNEL
+                            else Schema.read(inner))
+        is_message = opcodes == Opcode.MESSAGE
+        self.messages(buf, bodies[is_message], ends[is_message])
+
+    def messages(self, buf: np.ndarray, bodies: np.ndarray, ends: np.ndarray) -> None:
+        """Take message records buf[bodies[i]:ends[i]] (bodies start at the channel id)."""
+        count = bodies.size
+        self.bag.message_count += count
+        if not count:
+            return
+        head = gather_rows(buf, bodies, _MESSAGE_HEAD)
+        channel_ids = head[:, 0:2].copy().view('<u2')[:, 0]
+        log_ns = head[:, 6:14].copy().view('<i8')[:, 0]
+        publish_ns = head[:, 14:22].copy().view('<i8')[:, 0]
+        starts = bodies + _MESSAGE_HEAD
+        for channel_id in np.unique(channel_ids):
+            channel = self.channels.get(int(channel_id))
+            if channel is None:
+                continue
+            mine = channel_ids == channel_id
+            self.bag.topics[channel.topic].count += int(mine.sum())
+            collector = self.collectors.get(int(channel_id))
+            decode = self.decoders.get(int(channel_id))
+            if collector is not None:
+                collector.add(buf, starts[mine], ends[mine], log_ns[mine], publish_ns[mine],
+                              decode)
+            elif decode is not None:
+                events = self.bag.events.setdefault(channel.topic, [])
+                for start, end, log in zip(starts[mine], ends[mine], log_ns[mine]):
+                    events.append((int(log), decode(buf[start:end].tobytes())))
+
+    def record(self, record) -> None:
+        """Take one record from outside a chunk."""
+        if isinstance(record, Message):
+            body = struct.pack('<HIQQ', record.channel_id, record.sequence, record.log_time,
+                               record.publish_time) + bytes(record.data)
+            buf = np.frombuffer(body, dtype=np.uint8)
+            self.messages(buf, np.array([0]), np.array([buf.size]))
+        elif isinstance(record, Channel):
+            self.channel(record)
+        elif isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Metadata) and record.name.startswith(PARAMETERS_PREFIX):
+            self.bag.parameters[record.name[len(PARAMETERS_PREFIX):]] = {
+                k: yaml.safe_load(v) for k, v in record.metadata.items()}
+
+    def channel(self, channel: Channel) -> None:
+        if channel.id in self.channels:
+            return  # the summary repeats every channel
+        self.channels[channel.id] = channel
+        schema = self.schemas.get(channel.schema_id)
+        msg_type = schema.name if schema is not None else ''
+        qos = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '') or '[]') or []
+        self.bag.topics.setdefault(channel.topic, TopicInfo(channel.topic, msg_type, qos))
+        wanted = channel.topic in self.wanted
+        if not wanted or schema is None or not (channel.topic in STAMPED_TOPICS
+                                                or channel.topic in EVENT_TOPICS):
+            return
+        decoder = self.factory.decoder_for(channel.message_encoding, schema)
+        if decoder is None:
+            return
+        self.decoders[channel.id] = decoder
+        if channel.topic in STAMPED_TOPICS:
+            self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[channel.topic])
+
+    def finish(self) -> None:
+        for channel_id, collector in self.collectors.items():
+            self.bag.series[self.channels[channel_id].topic] = collector.series()

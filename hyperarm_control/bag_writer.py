@@ -1,0 +1,280 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Write bags in rosbag2's layout: a directory holding ``metadata.yaml`` and one MCAP file.
+
+The MCAP file follows rosbag2's MCAP storage plugin, so ``ros2 bag info``, ``ros2 bag play``,
+Foxglove and the ``rosbags`` library read it: profile ``ros2``; schemas ``pkg/msg/Type`` in
+``ros2msg`` encoding, each with its dependencies; message encoding ``cdr``; per-channel
+metadata ``offered_qos_profiles`` (YAML, as rosbag2 9 writes it) and ``topic_type_hash``;
+zstd chunks; a summary with statistics; and the ``rosbag2`` metadata record holding the
+serialised ``metadata.yaml``. ROS-free: messages arrive here already serialised.
+
+:meth:`BagWriter.flush` closes the open chunk and rewrites ``metadata.yaml``, so a process
+killed without warning leaves a readable prefix and a metadata file that describes it;
+:func:`recover_bag` turns such a prefix into a complete bag again.
+"""
+
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from rosbags.typesys import get_typestore, Stores
+import yaml
+
+PROFILE = 'ros2'
+SCHEMA_ENCODING = 'ros2msg'
+MESSAGE_ENCODING = 'cdr'
+ROSBAG2_VERSION = 9
+ROS_DISTRO = 'jazzy'
+LIBRARY = 'hyperarm_recorder 0.1.0'
+PARAMETERS_PREFIX = 'hyperarm/parameters:'
+"""Name prefix of the MCAP metadata records holding a node's parameters, then its name."""
+
+_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """YAML without anchors and aliases, which rosbag2's yaml-cpp reader does not expect."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def _dump(data: Any, **kwargs) -> str:
+    return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, **kwargs)
+
+
+class BagWriteError(RuntimeError):
+    """A bag cannot be written; the message says why."""
+
+
+def message_definition(msg_type: str) -> str:
+    """Return the ros2msg text of ``msg_type`` (``pkg/msg/Type``) with its dependencies."""
+    try:
+        text, _ = _TYPESTORE.generate_msgdef(msg_type, ros_version=2)
+    except Exception as err:  # noqa: B902 - the typestore raises its own KeyError variants
+        raise BagWriteError(f'no message definition known for {msg_type}: {err}') from None
+    return text
+
+
+def type_hash(msg_type: str) -> str:
+    """Return the RIHS01 type-description hash of ``msg_type``."""
+    return _TYPESTORE.hash_rihs01(msg_type)
+
+
+def yaml_value(value: Any) -> str:
+    """Return ``value`` as one line of YAML (``yaml.safe_load`` gives it back)."""
+    text = yaml.safe_dump(value, default_flow_style=True)
+    return text.removesuffix('\n...\n').strip()
+
+
+def qos_yaml(profiles: Iterable[dict]) -> str:
+    """Serialise offered QoS profiles as rosbag2 9 writes them into channel metadata."""
+    return _dump(list(profiles), default_flow_style=False)
+
+
+@dataclass
+class _Topic:
+    name: str
+    msg_type: str
+    qos: list[dict]
+    type_hash: str
+    channel_id: int
+    count: int = 0
+
+
+@dataclass
+class BagWriter:
+    """
+    One bag directory being written; ``close`` finalises it.
+
+    ``directory`` may exist (a run directory with logs in it) but must not hold a bag yet.
+    """
+
+    directory: Path
+    chunk_size: int = 1 << 20
+    topics: dict[str, _Topic] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self.directory = Path(self.directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        if (self.directory / 'metadata.yaml').exists():
+            raise BagWriteError(f'{self.directory} already holds a bag (metadata.yaml)')
+        self.path = self.directory / f'{self.directory.resolve().name}_0.mcap'
+        try:
+            self._stream = self.path.open('xb')
+        except FileExistsError:
+            raise BagWriteError(f'{self.path} exists already, not overwriting') from None
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns = 0
+        self.closed = False
+        self._write_metadata_file()
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far, over all topics."""
+        return sum(t.count for t in self.topics.values())
+
+    def add_topic(self, name: str, msg_type: str, qos: list[dict],
+                  topic_type_hash: str | None = None) -> int:
+        """Register a topic (once) and return its channel id."""
+        if name in self.topics:
+            return self.topics[name].channel_id
+        schema_id = self._schemas.get(msg_type)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(
+                msg_type, SCHEMA_ENCODING, message_definition(msg_type).encode())
+            self._schemas[msg_type] = schema_id
+        digest = topic_type_hash or type_hash(msg_type)
+        channel_id = self._writer.register_channel(
+            name, MESSAGE_ENCODING, schema_id,
+            metadata={'offered_qos_profiles': qos_yaml(qos), 'topic_type_hash': digest})
+        self.topics[name] = _Topic(name, msg_type, list(qos), digest, channel_id)
+        return channel_id
+
+    def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int | None = None,
+              sequence: int = 0) -> None:
+        """Append one serialised message of a registered topic."""
+        entry = self.topics[topic]
+        self._writer.add_message(entry.channel_id, log_time=log_ns, data=data,
+                                 publish_time=log_ns if publish_ns is None else publish_ns,
+                                 sequence=sequence & 0xFFFFFFFF)
+        entry.count += 1
+        if self.start_ns is None or log_ns < self.start_ns:
+            self.start_ns = log_ns
+        self.end_ns = max(self.end_ns, log_ns)
+
+    def add_parameters(self, node: str, values: dict[str, Any]) -> None:
+        """Store a node's parameters, each value as YAML text, in an MCAP metadata record."""
+        self.add_metadata(PARAMETERS_PREFIX + node,
+                          {name: yaml_value(value) for name, value in sorted(values.items())})
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Write one MCAP metadata record."""
+        self._writer.add_metadata(name, data)
+
+    def flush(self) -> None:
+        """Close the open chunk, push it to the disk and rewrite metadata.yaml."""
+        self._writer.flush()
+        os.fsync(self._stream.fileno())
+        self._write_metadata_file()
+
+    def close(self) -> None:
+        """Finalise the MCAP file (summary, statistics, rosbag2 record) and metadata.yaml."""
+        if self.closed:
+            return
+        self.closed = True
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(
+            self.metadata()['rosbag2_bagfile_information'])})
+        self._writer.finish()
+        self._stream.close()
+        self._write_metadata_file()
+
+    def metadata(self) -> dict:
+        """Return the rosbag2 metadata.yaml content for what has been written."""
+        return bag_metadata(self.path.name, self.topics.values(), self.start_ns or 0,
+                            self.end_ns)
+
+    def _write_metadata_file(self) -> None:
+        target = self.directory / 'metadata.yaml'
+        tmp = target.with_suffix('.yaml.tmp')
+        tmp.write_text(_dump(self.metadata()))
+        tmp.replace(target)
+
+
+def bag_metadata(file_name: str, topics: Iterable, start_ns: int, end_ns: int) -> dict:
+    """Build rosbag2's metadata.yaml (version 9) for one MCAP file."""
+    topics = list(topics)
+    count = sum(t.count for t in topics)
+    duration = {'nanoseconds': max(0, end_ns - start_ns)}
+    start = {'nanoseconds_since_epoch': start_ns}
+    return {'rosbag2_bagfile_information': {
+        'version': ROSBAG2_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': duration,
+        'starting_time': start,
+        'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': t.name, 'type': t.msg_type,
+                                'serialization_format': MESSAGE_ENCODING,
+                                'offered_qos_profiles': t.qos,
+                                'type_description_hash': t.type_hash},
+             'message_count': t.count} for t in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [file_name],
+        'files': [{'path': file_name, 'starting_time': start, 'duration': duration,
+                   'message_count': count}],
+        'custom_data': None,
+        'ros_distro': ROS_DISTRO,
+    }}
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What :func:`recover_bag` kept of a bag whose writer died."""
+
+    messages: int
+    topics: int
+    backup: Path
+    error: str
+
+
+def recover_bag(directory: Path) -> Recovery:
+    """
+    Rewrite a bag whose writer was killed into a complete one, keeping every readable record.
+
+    The original MCAP file is kept beside it as ``*.mcap.truncated``. A bag that is already
+    complete is left alone (Recovery.error is empty and nothing is rewritten).
+    """
+    directory = Path(directory)
+    files = sorted(directory.glob('*.mcap'))
+    if len(files) != 1:
+        raise BagWriteError(f'{directory}: expected one .mcap file, found {len(files)}')
+    source = files[0]
+    records, error = _readable_records(source)
+    if not error:
+        return Recovery(sum(isinstance(r, Message) for r in records), 0, source, '')
+    backup = source.with_name(source.name + '.truncated')
+    source.replace(backup)
+    (directory / 'metadata.yaml').unlink(missing_ok=True)
+    writer = BagWriter(directory)
+    schemas = {r.id: r for r in records if isinstance(r, Schema)}
+    channels: dict[int, str] = {}
+    messages = 0
+    for record in records:
+        if isinstance(record, Channel):
+            qos = yaml.safe_load(record.metadata.get('offered_qos_profiles', '[]')) or []
+            writer.add_topic(record.topic, schemas[record.schema_id].name, qos,
+                             record.metadata.get('topic_type_hash'))
+            channels[record.id] = record.topic
+        elif isinstance(record, Message) and record.channel_id in channels:
+            writer.write(channels[record.channel_id], record.data, record.log_time,
+                         record.publish_time, record.sequence)
+            messages += 1
+        elif isinstance(record, Metadata) and record.name != 'rosbag2':
+            writer.add_metadata(record.name, record.metadata)
+    writer.close()
+    return Recovery(messages, len(channels), backup, error)
+
+
+def _readable_records(path: Path) -> tuple[list, str]:
+    """Read records up to the first damaged one; return them and what stopped the read."""
+    records: list = []
+    with path.open('rb') as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                records.append(record)
+        except (McapError, ValueError, EOFError) as err:
+            return records, f'{type(err).__name__} {err}'.strip()
+    return records, ''

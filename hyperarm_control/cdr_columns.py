@@ -1,0 +1,143 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Column-wise decoding of many CDR messages that share one byte layout.
+
+A run's state messages differ only in their numbers: the joint names, and so every offset,
+are the same in each. The layout is worked out once from the first message; then a block of
+messages becomes one 2-D byte array and each field one strided view of it, which numpy turns
+into columns at memory speed. A message whose length or name bytes differ from the layout
+is left to the caller to decode one by one, so the fast path never guesses.
+"""
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+ENCAPSULATION = b'\x00\x01\x00\x00'
+"""CDR little-endian encapsulation header, which every message here starts with."""
+_HEADER = len(ENCAPSULATION)
+
+
+class LayoutError(ValueError):
+    """The bytes do not hold the message this layout expects."""
+
+
+class _Cursor:
+    """Reads CDR primitives, aligned relative to the end of the encapsulation header."""
+
+    def __init__(self, data: bytes) -> None:
+        if data[:_HEADER] != ENCAPSULATION:
+            raise LayoutError('not little-endian CDR')
+        self.data = data
+        self.pos = _HEADER
+        self.prefixes: list[tuple[int, int]] = []
+
+    def align(self, size: int) -> None:
+        self.pos += (-(self.pos - _HEADER)) % size
+
+    def uint32(self) -> int:
+        self.align(4)
+        if self.pos + 4 > len(self.data):
+            raise LayoutError('message ends early')
+        value = int.from_bytes(self.data[self.pos:self.pos + 4], 'little')
+        self.prefixes.append((self.pos, value))
+        self.pos += 4
+        return value
+
+    def string(self) -> None:
+        length = self.uint32()  # moves pos past the prefix first
+        self.pos += length
+
+    def doubles(self) -> tuple[int, int]:
+        count = self.uint32()
+        if count:
+            self.align(8)
+        start = self.pos
+        self.pos += 8 * count
+        if self.pos > len(self.data):
+            raise LayoutError('message ends early')
+        return start, count
+
+
+@dataclass(frozen=True)
+class StampedLayout:
+    """Byte offsets of one message layout: its length, the prefixes that fix it, and fields."""
+
+    length: int
+    prefixes: tuple[tuple[int, int], ...]
+    """(byte offset, value) of every uint32 length prefix; equal prefixes, equal offsets."""
+    doubles: dict[str, tuple[int, int]]
+    """Field name -> (byte offset, count) of float64 runs."""
+    scalars: frozenset = frozenset()
+    """Fields that are one double, not a sequence."""
+
+    def matches(self, buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Return which messages buf[starts[i]:] carry this layout's length prefixes."""
+        offsets = np.array([o for o, _ in self.prefixes], dtype=np.int64)
+        expected = np.array([v for _, v in self.prefixes], dtype=np.int64)
+        return prefixes_match(buf, starts, offsets, expected)
+
+    def columns(self, buf: np.ndarray, starts: np.ndarray) -> dict[str, np.ndarray]:
+        """Decode messages buf[starts[i]:]: 'stamp_ns' and every double field, as arrays."""
+        stamp = gather_rows(buf, starts + _HEADER, 8)
+        sec = stamp[:, :4].copy().view('<i4')[:, 0].astype(np.int64)
+        nanosec = stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64)
+        out = {'stamp_ns': sec * 1_000_000_000 + nanosec}
+        for name, (offset, count) in self.doubles.items():
+            values = gather_rows(buf, starts + offset, 8 * count).view('<f8')
+            out[name] = values[:, 0] if name in self.scalars else values
+        return out
+
+
+@numba.njit(cache=True)
+def gather_rows(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """Return buf[starts[i]:starts[i] + length] for every i, as the rows of one array."""
+    rows = np.empty((starts.size, length), dtype=np.uint8)
+    for i in range(starts.size):
+        rows[i, :] = buf[starts[i]:starts[i] + length]
+    return rows
+
+
+@numba.njit(cache=True)
+def prefixes_match(buf: np.ndarray, starts: np.ndarray, offsets: np.ndarray,
+                   expected: np.ndarray) -> np.ndarray:
+    """Return, per message, whether the uint32 at each offset equals its expected value."""
+    ok = np.ones(starts.size, dtype=np.bool_)
+    for i in range(starts.size):
+        for j in range(offsets.size):
+            at = starts[i] + offsets[j]
+            word = (np.int64(buf[at]) | (np.int64(buf[at + 1]) << 8)
+                    | (np.int64(buf[at + 2]) << 16) | (np.int64(buf[at + 3]) << 24))
+            if word != expected[j]:
+                ok[i] = False
+                break
+    return ok
+
+
+def _after_header(data: bytes) -> _Cursor:
+    cursor = _Cursor(data)
+    cursor.pos += 8  # builtin_interfaces/Time
+    cursor.string()  # frame_id
+    return cursor
+
+
+def joint_state_layout(data: bytes) -> StampedLayout:
+    """Work out the layout of a sensor_msgs/JointState from one serialised message."""
+    cursor = _after_header(data)
+    for _ in range(cursor.uint32()):
+        cursor.string()
+    fields = {name: cursor.doubles() for name in ('position', 'velocity', 'effort')}
+    return StampedLayout(len(data), tuple(cursor.prefixes), fields)
+
+
+def wrench_stamped_layout(data: bytes) -> StampedLayout:
+    """Work out the layout of a geometry_msgs/WrenchStamped; 'torque_z' is the field kept."""
+    cursor = _after_header(data)
+    cursor.align(8)
+    torque_z = cursor.pos + 5 * 8  # force x, y, z, torque x, y, then z
+    if torque_z + 8 > len(data):
+        raise LayoutError('message ends early')
+    return StampedLayout(len(data), tuple(cursor.prefixes), {'torque_z': (torque_z, 1)},
+                         frozenset({'torque_z'}))

@@ -1,0 +1,215 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The recorder node ``hyperarm_recorder``: every hyperarm topic into a rosbag2-layout MCAP bag.
+
+It subscribes to a topic once a publisher of it is seen, with the QoS the publishers offer
+(reliable only if every publisher is, transient-local likewise), as ``ros2 bag record`` does,
+and writes the serialised messages untouched (``raw=True``), stamped with their receive and
+source times and the publisher's sequence number. The parameters of the run's nodes are read
+once over their parameter services and stored in the bag, and /parameter_events is recorded,
+so a bag describes its own run. Chunks are flushed every ``flush_period``; SIGINT or SIGTERM
+finalise the bag. The bag format itself is :mod:`hyperarm_control.bag_writer` (ROS-free).
+"""
+
+from datetime import datetime
+import importlib
+import sys
+from typing import Any
+
+from hyperarm_control.bag_writer import BagWriteError, BagWriter
+from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.ros_support import run_node
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+RECORDER_NODE = 'hyperarm_recorder'
+DEFAULT_TOPICS = [
+    '/hyperarm/state', '/hyperarm/tendon_moment', '/hyperarm/tendon_moment_cmd',
+    '/hyperarm/tracking', '/hyperarm/backbone', '/diagnostics', '/clock', '/parameter_events',
+]
+DEFAULT_PARAMETER_NODES = ['/hyperarm_sim', '/hyperarm_controller']
+DISCOVERY_PERIOD_S = 0.05
+QUEUE_DEPTH = 1000
+"""Per-subscription queue: about a second of the 1 kHz topics, should the writer stall."""
+
+
+def qos_dict(qos: QoSProfile) -> dict[str, Any]:
+    """Describe an offered QoS profile as rosbag2 9 does in its metadata."""
+    def duration(d: Duration) -> dict[str, int]:
+        ns = d.nanoseconds
+        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+    return {
+        'history': HistoryPolicy(qos.history).name.lower(),
+        'depth': qos.depth,
+        'reliability': ReliabilityPolicy(qos.reliability).name.lower(),
+        'durability': DurabilityPolicy(qos.durability).name.lower(),
+        'deadline': duration(qos.deadline),
+        'lifespan': duration(qos.lifespan),
+        'liveliness': LivelinessPolicy(qos.liveliness).name.lower(),
+        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
+    }
+
+
+def adapted_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """Return a reader QoS that matches every offered profile and loses nothing it need not."""
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msg_type: str):
+    """Import the Python class of ``pkg/msg/Type``."""
+    package, _, name = msg_type.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+class RecorderNode(Node):
+    """Records the configured topics and the run's parameters into one bag."""
+
+    NODE_NAME = RECORDER_NODE
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
+        output = self._declare('output', f'runs/{stamp}', 'bag directory (created)')
+        self.topics: list[str] = self._declare('topics', DEFAULT_TOPICS, 'topics recorded')
+        self.parameter_nodes: list[str] = self._declare(
+            'parameter_nodes', DEFAULT_PARAMETER_NODES, 'nodes whose parameters are stored')
+        flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes; a '
+                                     'kill -9 loses at most this much')
+        if not (flush_period > 0.0):
+            raise ParameterError('flush_period', 'must be > 0', flush_period)
+        if not self.topics or not all(t.startswith('/') for t in self.topics):
+            raise ParameterError('topics', 'must be absolute topic names', self.topics)
+        try:
+            self.bag = BagWriter(output)
+        except (BagWriteError, OSError) as err:
+            raise ParameterError('output', str(err), output) from None
+
+        self._readers: dict[str, Any] = {}
+        self._last_sequence: dict[str, int] = {}
+        self._writer_count: dict[str, int] = {}
+        self._gaps: dict[str, int] = {}
+        self._asked: set[str] = set()
+        self._parameter_clients: list = []
+        self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        self.create_timer(flush_period, self._flush)
+        self.get_logger().info(f'recording {len(self.topics)} topics into {self.bag.directory}')
+
+    def _declare(self, name: str, default, doc: str):
+        try:
+            return self.declare_parameter(
+                name, default, ParameterDescriptor(description=doc, read_only=True)).value
+        except ParameterException as err:
+            raise ParameterError(name, str(err)) from None
+
+    # --- discovery -----------------------------------------------------------------------
+    @property
+    def sequence_gaps(self) -> int:
+        """Messages lost between a single writer and the recorder, from sequence numbers."""
+        return sum(self._gaps.values())
+
+    def _discover(self) -> None:
+        for topic, count in self._writer_count.items():
+            if count == 1 and self.count_publishers(topic) > 1:
+                self._writer_count[topic] = 2  # sequences interleave: no gap count for it
+                self._gaps.pop(topic, None)
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.topics:
+            if topic in self._readers or topic not in types:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            self._subscribe(topic, types[topic][0], publishers)
+        running = {ns.rstrip('/') + '/' + name for name, ns in
+                   self.get_node_names_and_namespaces()}
+        for node in self.parameter_nodes:
+            if node in running and node not in self._asked:
+                self._asked.add(node)
+                self._ask_parameters(node)
+
+    def _subscribe(self, topic: str, msg_type: str, publishers) -> None:
+        try:
+            cls = message_class(msg_type)
+            self.bag.add_topic(topic, msg_type, [qos_dict(p.qos_profile) for p in publishers],
+                               str(publishers[0].topic_type_hash))
+        except (BagWriteError, ImportError, AttributeError, ValueError) as err:
+            self.get_logger().error(f'cannot record {topic} ({msg_type}): {err}')
+            self._readers[topic] = None
+            return
+        self._writer_count[topic] = len(publishers)
+
+        def on_message(data: bytes, info: dict) -> None:
+            self._write(topic, data, info)
+        self._readers[topic] = self.create_subscription(
+            cls, topic, on_message, adapted_qos([p.qos_profile for p in publishers]),
+            raw=True)
+        self.get_logger().info(f'recording {topic} ({msg_type}, {len(publishers)} '
+                               f'publisher{"s" if len(publishers) > 1 else ""})')
+
+    def _write(self, topic: str, data: bytes, info: dict) -> None:
+        sequence = info.get('publication_sequence_number') or 0
+        if self._writer_count[topic] == 1 and sequence:
+            last = self._last_sequence.get(topic)
+            if last is not None and sequence > last + 1:
+                self._gaps[topic] = self._gaps.get(topic, 0) + sequence - last - 1
+            self._last_sequence[topic] = sequence
+        self.bag.write(topic, data, info['received_timestamp'], info['source_timestamp'],
+                       sequence)
+
+    # --- parameters ----------------------------------------------------------------------
+    def _ask_parameters(self, node: str) -> None:
+        lister = self.create_client(ListParameters, f'{node}/list_parameters')
+        getter = self.create_client(GetParameters, f'{node}/get_parameters')
+        self._parameter_clients += [lister, getter]
+
+        def got_values(names: list[str], future) -> None:
+            values = future.result().values
+            self.bag.add_parameters(node, {n: parameter_value_to_python(v)
+                                           for n, v in zip(names, values)})
+            self.get_logger().info(f'stored the {len(names)} parameters of {node}')
+
+        def got_names(future) -> None:
+            names = list(future.result().result.names)
+            getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+                lambda f: got_values(names, f))
+
+        lister.call_async(ListParameters.Request()).add_done_callback(got_names)
+
+    # --- output --------------------------------------------------------------------------
+    def _flush(self) -> None:
+        self.bag.flush()
+
+    def destroy_node(self) -> None:
+        """Finalise the bag: summary, statistics, metadata.yaml."""
+        if not self.bag.closed:
+            self.bag.add_metadata('hyperarm/recorder', {
+                'sequence_gaps': str(self.sequence_gaps),
+                **{f'gaps:{name}': str(n) for name, n in self._gaps.items()},
+                **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()}})
+            self.bag.close()
+            print(f'{self.NODE_NAME}: wrote {self.bag.message_count} messages on '
+                  f'{len(self.bag.topics)} topics to {self.bag.directory} '
+                  f'({self.sequence_gaps} lost before the recorder)', file=sys.stderr)
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Entry point of ``ros2 run hyperarm recorder_node``."""
+    sys.exit(run_node(RecorderNode, args))
+
+
+if __name__ == '__main__':
+    main()
