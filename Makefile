@@ -31,6 +31,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_offline.py
 	$(PY) bench/bench_loop.py
+	$(PY) bench/bench_bag.py
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -12,6 +12,8 @@ moment) are decoded column-wise (:mod:`hyperarm_control.cdr_columns`); the rest,
 message off the common layout, with mcap-ros2-support's decoder.
 """
 
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
@@ -36,6 +38,14 @@ COMMAND_TOPIC = '/hyperarm/tendon_moment_cmd'
 MOMENT_TOPIC = '/hyperarm/tendon_moment'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 PARAMETER_EVENTS_TOPIC = '/parameter_events'
+
+
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def _load_yaml(text: str):
+    """Parse YAML safely, with libyaml when PyYAML has it (parsing is most of a short read)."""
+    return yaml.load(text, Loader=_YAML_LOADER)
 
 
 class BagReadError(RuntimeError):
@@ -214,7 +224,7 @@ def bag_files(path: Path) -> list[Path]:
     meta = path / 'metadata.yaml'
     if meta.is_file():
         try:
-            info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+            info = _load_yaml(meta.read_text())['rosbag2_bagfile_information']
             listed = [path / name for name in info['relative_file_paths']]
         except (yaml.YAMLError, KeyError, TypeError):
             listed = []
@@ -244,26 +254,51 @@ def _read_file(file: Path, bag: Bag, wanted: set[str]) -> None:
     if file.stat().st_size == 0:
         raise BagReadError(f'{file}: empty file, not an MCAP bag')
     reader = _FileReader(bag, wanted)
-    with file.open('rb') as stream:
+    pending: deque[Future] = deque()
+
+    def take(keep: int) -> None:
+        while len(pending) > keep:
+            reader.chunk(pending.popleft().result())
+
+    with file.open('rb') as stream, ThreadPoolExecutor(INFLATE_THREADS) as pool:
         if stream.read(8) != b'\x89MCAP0\r\n':
             raise BagReadError(f'{file}: not an MCAP file (no MCAP magic at its start)')
         stream.seek(0)
         try:
-            for record in _Records(stream, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    reader.chunk(record)
-                elif isinstance(record, Header) and record.profile != 'ros2':
-                    raise BagReadError(f'{file}: MCAP profile {record.profile!r}, not a ROS 2 '
-                                       'bag (profile ros2)')
-                else:
+            try:
+                for record in _Records(stream, emit_chunks=True).records:
+                    if isinstance(record, Chunk):
+                        pending.append(pool.submit(inflate, record))
+                        take(INFLATE_AHEAD)
+                        continue
+                    take(0)  # records keep their order: a channel comes before its messages
+                    if isinstance(record, Header) and record.profile != 'ros2':
+                        raise BagReadError(f'{file}: MCAP profile {record.profile!r}, not a '
+                                           'ROS 2 bag (profile ros2)')
                     reader.record(record)
+            finally:
+                take(0)  # what was read before a damaged record still counts
         except (McapError, ValueError, EOFError) as err:
+            for future in pending:
+                future.cancel()
             if bag.message_count == 0 and not reader.channels:
                 raise BagReadError(f'{file}: unreadable MCAP ({type(err).__name__}'
                                    f'{": " + str(err) if str(err) else ""})') from None
             bag.truncated = (f'{file.name} ends early ({type(err).__name__}) after '
                              f'{bag.message_count} messages')
     reader.finish()
+
+
+INFLATE_THREADS = 2
+INFLATE_AHEAD = 4
+"""Chunks decompressed ahead, on other threads (zstd and crc32 release the GIL), while the
+one before is decoded: on this 2-core machine decompression is a third of a read."""
+
+
+def inflate(chunk: Chunk) -> np.ndarray:
+    """Decompress and CRC-check one chunk (mcap's own routine); return its bytes."""
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    return np.frombuffer(stream.read(size), dtype=np.uint8)
 
 
 class _Records(StreamReader):
@@ -321,10 +356,9 @@ class _FileReader:
         self.collectors: dict[int, _Columns] = {}
         self.factory = DecoderFactory()
 
-    def chunk(self, chunk: Chunk) -> None:
-        """Route a chunk's records; its messages go to the columns as index arrays."""
-        stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-        buf = np.frombuffer(stream.read(size), dtype=np.uint8)
+    def chunk(self, buf: np.ndarray) -> None:
+        """Route a decompressed chunk's records; its messages go to the columns as indexes."""
+        size = buf.size
         opcodes, bodies, ends = walk_records(buf)
         if ends.size and ends[-1] > size:
             raise McapError('a chunk record runs past the end of its chunk')
@@ -376,7 +410,7 @@ class _FileReader:
             self.schemas[record.id] = record
         elif isinstance(record, Metadata) and record.name.startswith(PARAMETERS_PREFIX):
             self.bag.parameters[record.name[len(PARAMETERS_PREFIX):]] = {
-                k: yaml.safe_load(v) for k, v in record.metadata.items()}
+                k: _load_yaml(v) for k, v in record.metadata.items()}
 
     def channel(self, channel: Channel) -> None:
         if channel.id in self.channels:
@@ -384,7 +418,7 @@ class _FileReader:
         self.channels[channel.id] = channel
         schema = self.schemas.get(channel.schema_id)
         msg_type = schema.name if schema is not None else ''
-        qos = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '') or '[]') or []
+        qos = _load_yaml(channel.metadata.get('offered_qos_profiles', '') or '[]') or []
         self.bag.topics.setdefault(channel.topic, TopicInfo(channel.topic, msg_type, qos))
         wanted = channel.topic in self.wanted
         if not wanted or schema is None or not (channel.topic in STAMPED_TOPICS

@@ -1,10 +1,11 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
 """
-Start the simulator and the controller on one params file.
+Start the simulator and the controller on one params file, and optionally the recorder.
 
     ros2 launch hyperarm hyperarm.launch.py
     ros2 launch hyperarm hyperarm.launch.py params_file:=/path/to/preset.yaml lockstep:=true
+    ros2 launch hyperarm hyperarm.launch.py record:=true bag:=runs/my_run
 """
 
 import os
@@ -12,13 +13,14 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 
 def generate_launch_description() -> LaunchDescription:
-    """Describe the two nodes and their arguments."""
+    """Describe the nodes and their arguments."""
     share = get_package_share_directory('hyperarm')
     params = LaunchConfiguration('params_file')
     lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
@@ -30,6 +32,15 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument(
             'lockstep', default_value='false',
             description='true: the simulator owns /clock and waits for every command'),
+        DeclareLaunchArgument(
+            'record', default_value='false',
+            description='true: also start the recorder, writing a rosbag2 MCAP bag'),
+        DeclareLaunchArgument(
+            'bag', default_value='hyperarm_bag',
+            description='bag directory for the recorder (it must not hold a bag yet)'),
+        Node(package='hyperarm', executable='recorder_node', name='hyperarm_recorder',
+             parameters=[params, {'output': LaunchConfiguration('bag')}], output='screen',
+             condition=IfCondition(LaunchConfiguration('record'))),
         Node(package='hyperarm', executable='sim_node', name='hyperarm_sim',
              parameters=[params, {'lockstep': lockstep}], output='screen'),
         Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',

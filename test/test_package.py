@@ -43,7 +43,8 @@ def install_tree(tmp_path_factory) -> Path:
     return work / 'install'
 
 
-@pytest.mark.parametrize('name', ['hyperarm', 'sim_node', 'controller_node'])
+@pytest.mark.parametrize('name', ['hyperarm', 'sim_node', 'controller_node', 'recorder_node',
+                                  'analysis_node'])
 def test_colcon_installs_executables_where_ros2_run_looks(install_tree, name):
     exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / name
     assert exe.is_file() and os.access(exe, os.X_OK)
@@ -68,7 +69,7 @@ def test_launch_file_is_installed_and_starts_both_nodes(install_tree):
     nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
              and getattr(n.func, 'id', None) == 'Node']
     executables = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
-    assert executables == {'sim_node', 'controller_node'}
+    assert executables == {'sim_node', 'controller_node', 'recorder_node'}
     for exe in executables:
         assert (install_tree / 'hyperarm' / 'lib' / 'hyperarm' / exe).is_file()
 

@@ -24,15 +24,19 @@ from hyperarm_control.run_analysis import fitted_decay_rate
 from mcap.reader import make_reader
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_harness import new_domain, node_process, output, probe, ROOT, ros_env
+from ros_harness import new_domain, node_process, output, probe, ROOT, ros_env, stop
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 pytestmark = pytest.mark.ros
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
 STABLE = ROOT / 'params' / 'stable.yaml'
 SIM, RECORDER = 'hyperarm_sim.sim_node', 'hyperarm_control.recorder_node'
+CONTROLLER = 'hyperarm_control.controller_node'
 ANALYSIS = 'hyperarm_control.analysis_node'
 DURATION = 3.0
 PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise',
@@ -207,3 +211,46 @@ def test_sigterm_finalises_the_bag(tmp_path):
     with AnyReader([bag]) as reader:
         assert sum(c.msgcount for c in reader.connections) == \
             summary.statistics.message_count
+
+
+def test_a_live_k1_change_is_found_marked_and_compared(lockstep_bag, tmp_path):
+    """``ros2 param set /hyperarm_controller k1 30`` mid-run, then analyze --compare."""
+    domain = new_domain()
+    bag = tmp_path / 'tuned'
+    with node_process(domain, RECORDER, STABLE, output=str(bag)) as recorder, \
+            probe(domain) as p:
+        p.spin_until(lambda: 'hyperarm_recorder' in p.node.get_node_names(), 120, 'recorder')
+        with node_process(domain, CONTROLLER, STABLE):
+            p.spin_until(lambda: any(i.node_name == 'hyperarm_recorder' for i in
+                                     p.node.get_subscriptions_info_by_topic(
+                                         '/hyperarm/tendon_moment_cmd')), 120,
+                         'the recorder to follow the controller')
+            with node_process(domain, SIM, STABLE, lockstep=True, stop_after=DURATION,
+                              wait_for_subscribers=2):
+                clock = p.record(Clock, '/clock')
+                p.spin_until(lambda: clock and clock[-1].clock.sec >= 1, 120, 't = 1 s')
+                setter = p.node.create_client(SetParameters,
+                                              '/hyperarm_controller/set_parameters')
+                assert setter.wait_for_service(timeout_sec=30)
+                future = setter.call_async(SetParameters.Request(parameters=[Parameter(
+                    name='k1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                    double_value=30.0))]))
+                p.spin_until(future.done, 30, 'the parameter service')
+                assert future.result().results[0].successful
+                p.spin_until(lambda: clock[-1].clock.sec >= DURATION, 120, 'the end')
+                p.spin_for(0.5)
+        stop(recorder)
+    plots = tmp_path / 'plots'
+    proc = subprocess.run([EXE, 'analyze', str(bag), '--json', '--compare', str(lockstep_bag),
+                           '--plots', str(plots)], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    change, = report['parameter_changes']
+    assert (change['node'], change['name'], change['value']) == \
+        ('/hyperarm_controller', 'k1', 30.0)
+    assert 1.0 <= change['t'] < 1.5  # on the run's own time axis
+    assert report['compare']['parameter_changes'] == []
+    assert report['final_e'] != pytest.approx(report['compare']['final_e'], rel=1e-6)
+    for name in ('compare_error.png', 'error_changes.png', 'state_surface.png', 'error.png',
+                 'moment.png', 'lyapunov.png', 'backbone.png'):
+        assert (plots / name).stat().st_size > 10_000, name
