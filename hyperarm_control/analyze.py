@@ -60,7 +60,7 @@ def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     series = metrics['_series']
     preset, t = series['preset'], series['t']
-    marks = [c.t for c in series['changes']]
+    marks = _marks(series['changes'])
     written = [
         figures.state_surface(out / 'state_surface.png', t, preset.grid.s, series['q'],
                               preset.law.q_desired, f'q(t, s), {label}'),
@@ -89,8 +89,12 @@ def compare_figure(out: Path, runs: list[tuple[str, dict[str, Any]]]) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     return figures.compare_plot(
         out / 'compare_error.png',
-        [(label, m['_series']['t'], m['_series']['e'], [c.t for c in m['_series']['changes']])
+        [(label, m['_series']['t'], m['_series']['e'], _marks(m['_series']['changes']))
          for label, m in runs])
+
+
+def _marks(changes) -> list[tuple[float, str]]:
+    return [(c.t, f'{c.node} {c.name} = {c.value}') for c in changes]
 
 
 COMPARED = ('final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise', 'max_abs_tau',

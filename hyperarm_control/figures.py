@@ -117,16 +117,17 @@ def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]]
     return path
 
 
-def compare_plot(path: Path, runs: list[tuple[str, np.ndarray, np.ndarray, list[float]]],
+def compare_plot(path: Path,
+                 runs: list[tuple[str, np.ndarray, np.ndarray, list[tuple[float, str]]]],
                  title: str = '') -> Path:
-    """Overlay e(t) of several runs; vertical lines mark each run's parameter changes."""
+    """Overlay e(t) of several runs; vertical lines mark each run's (time, change)."""
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
     for index, (label, t, e, marks) in enumerate(runs):
         line, = ax.plot(t, e, lw=1.4, label=label)
-        for k, mark in enumerate(marks):
+        for mark, change in marks:
             ax.axvline(mark, color=line.get_color(), ls=':', lw=1.2,
-                       label=f'{label}: parameter change' if k == 0 else None)
+                       label=f'{label}: {change} at t = {mark:.3g} s')
     ax.axhline(0.0, color='0.5', lw=0.8)
     ax.set_xlabel('t [s]')
     ax.set_ylabel('e [rad m]')
