@@ -12,6 +12,20 @@ MAX_SURFACE_ROWS = 150
 MAX_SURFACE_COLS = 60
 
 
+def _finish(fig: Figure, ax, path: Path, xlabel: str, ylabel: str, title: str,
+            legend: bool = True, **grid) -> Path:
+    """Label, lay out and save a 2-D figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3, **grid)
+    if legend:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def _thin(n: int, most: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(int))
 
@@ -85,14 +99,8 @@ def lyapunov_plot(path: Path, t: np.ndarray, v: np.ndarray, rates: dict[str, flo
                 ax.semilogy(t, v0 * np.exp(-2.0 * rate * (t - t[0])), ls='--', lw=1,
                             label=f'V(0) exp(-2 x {rate:.3g} t), {label}')
         ax.set_ylim(bottom=max(v[positive].min(), v0 * 1e-12))
-    ax.set_xlabel('t [s]')
-    ax.set_ylabel('V')
-    ax.set_title(title or 'Lyapunov function V(t)')
-    ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _finish(fig, ax, path, 't [s]', 'V', title or 'Lyapunov function V(t)',
+                   which='both')
 
 
 def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]],
@@ -107,14 +115,7 @@ def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]]
         ax.plot(*desired, color='crimson', ls='--', lw=1.5, label='q_d')
     ax.plot([0.0], [0.0], 'ks', label='base')
     ax.set_aspect('equal', adjustable='datalim')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('z [m]')
-    ax.set_title(title or 'Backbone snapshots')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _finish(fig, ax, path, 'x [m]', 'z [m]', title or 'Backbone snapshots')
 
 
 def compare_plot(path: Path,
@@ -123,17 +124,10 @@ def compare_plot(path: Path,
     """Overlay e(t) of several runs; vertical lines mark each run's (time, change)."""
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
-    for index, (label, t, e, marks) in enumerate(runs):
+    for label, t, e, marks in runs:
         line, = ax.plot(t, e, lw=1.4, label=label)
         for mark, change in marks:
             ax.axvline(mark, color=line.get_color(), ls=':', lw=1.2,
                        label=f'{label}: {change} at t = {mark:.3g} s')
     ax.axhline(0.0, color='0.5', lw=0.8)
-    ax.set_xlabel('t [s]')
-    ax.set_ylabel('e [rad m]')
-    ax.set_title(title or 'e(t), compared')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _finish(fig, ax, path, 't [s]', 'e [rad m]', title or 'e(t), compared')

@@ -7,6 +7,7 @@ A live run into a bag, read back by our reader and by rosbags; analysis against 
 run; playback into the analysis node; kill -9 and SIGTERM of the recorder.
 """
 
+from contextlib import contextmanager
 import json
 import os
 from pathlib import Path
@@ -15,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Iterator
 
 from hyperarm_control.bag_reader import read_bag
 from hyperarm_control.closed_loop import run_closed_loop
@@ -170,12 +172,19 @@ def wait_for_messages(bag: Path, at_least: int, timeout: float = 120) -> None:
     raise AssertionError(f'the recorder did not reach {at_least} messages')
 
 
-def test_kill_9_of_the_recorder_loses_at_most_a_second_and_recovers(tmp_path):
+@contextmanager
+def recording_free_run(bag: Path, at_least: int) -> Iterator[subprocess.Popen]:
+    """Run the simulator in free run and the recorder; yield it once it holds ``at_least``."""
     domain = new_domain()
-    bag = tmp_path / 'bag'
     with node_process(domain, SIM, STABLE, wait_for_subscribers=1), \
             node_process(domain, RECORDER, STABLE, output=str(bag)) as recorder:
-        wait_for_messages(bag, 4000)
+        wait_for_messages(bag, at_least)
+        yield recorder
+
+
+def test_kill_9_of_the_recorder_loses_at_most_a_second_and_recovers(tmp_path):
+    bag = tmp_path / 'bag'
+    with recording_free_run(bag, 4000) as recorder:
         time.sleep(1.5)
         killed_ns = time.time_ns()  # the recorder stamps with this same system clock
         os.kill(recorder.pid, signal.SIGKILL)
@@ -197,11 +206,8 @@ def test_kill_9_of_the_recorder_loses_at_most_a_second_and_recovers(tmp_path):
 
 
 def test_sigterm_finalises_the_bag(tmp_path):
-    domain = new_domain()
     bag = tmp_path / 'bag'
-    with node_process(domain, SIM, STABLE, wait_for_subscribers=1), \
-            node_process(domain, RECORDER, STABLE, output=str(bag)) as recorder:
-        wait_for_messages(bag, 1000)
+    with recording_free_run(bag, 1000) as recorder:
         recorder.send_signal(signal.SIGTERM)
         assert recorder.wait(30) == 0, output(recorder)
     assert not read_bag(bag).truncated
