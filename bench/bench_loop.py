@@ -5,7 +5,10 @@ Loop speed over DDS: latency and lost commands in free run at 1 kHz, lockstep st
 
 The simulator and the controller run as separate processes on a private domain, as in
 ``hyperarm demo``. The figures are the simulator's own: the time from publishing a state
-to receiving the command that answers it, per state, and the states left unanswered.
+to receiving the command that answers it, per state, and the states left unanswered. Just
+before, in the same run and for as long, bench/pingpong.py sends the same messages over
+the same DDS between two processes that do no work: the floor that this machine, at that
+moment, puts under any loop.
 
     .venv/bin/python bench/bench_loop.py [--duration 60] [--lockstep-duration 10] [--json]
 """
@@ -17,11 +20,32 @@ import os
 from pathlib import Path
 import platform
 import random
+import subprocess
 import sys
 import tempfile
+import time
 
 from hyperarm_control.demo import DemoError, run_loop
 from hyperarm_control.presets import Preset
+
+PINGPONG = Path(__file__).with_name('pingpong.py')
+
+
+def transport_floor(duration: float) -> dict:
+    """Run bench/pingpong.py's echo and ping for ``duration`` s; return ping's figures."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    echo = subprocess.Popen([sys.executable, str(PINGPONG), 'echo'], env=env)
+    try:
+        ping = subprocess.run([sys.executable, str(PINGPONG), 'ping', '--duration',
+                               str(duration)], env=env, capture_output=True, text=True,
+                              timeout=duration + 90)
+    finally:
+        echo.terminate()
+        echo.wait(10)
+    if ping.returncode != 0:
+        sys.exit(f'bench_loop: the transport floor run failed: {ping.stderr.strip()[-300:]}')
+    time.sleep(1.0)  # the echo's DDS participant leaves the domain
+    return json.loads(ping.stdout.splitlines()[-1])
 
 
 def main() -> None:
@@ -35,6 +59,7 @@ def main() -> None:
     # Linux: domains above 101 map to ports in the ephemeral range, which can collide.
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(60, 100)))
     params = Path(Preset.load(args.preset).source)
+    floor = transport_floor(args.duration)
     with tempfile.TemporaryDirectory() as tmp:
         try:
             free = run_loop(params, args.duration, False, Path(tmp) / 'free', track=False)
@@ -52,6 +77,7 @@ def main() -> None:
                      'answered': int(f['answered_commands']),
                      'lost_commands': int(f['lost_commands']),
                      'step_overruns': int(f['step_overruns'])},
+        'transport_floor': floor,
         'lockstep': {'sim_s': args.lockstep_duration, 'steps': int(s['ticks']),
                      'wall_s': float(s['wall_s']),
                      'steps_per_s': int(s['ticks']) / float(s['wall_s']),
@@ -63,6 +89,10 @@ def main() -> None:
         return
     fr, ls = report['free_run'], report['lockstep']
     print(f"{report['date']}, {report['cores']} cores, preset {args.preset}")
+    print(f"transport floor {fr['duration_s']:g} s at 1 kHz (bench/pingpong.py): latency p50 "
+          f"{floor['latency_p50_ms']:.3f} ms, p99 {floor['latency_p99_ms']:.3f} ms, max "
+          f"{floor['latency_max_ms']:.2f} ms; {floor['lost_commands']} lost of "
+          f"{floor['answered'] + floor['lost_commands']}")
     print(f"free run {fr['duration_s']:g} s at 1 kHz: latency p50 {fr['latency_p50_ms']:.3f} ms, "
           f"p99 {fr['latency_p99_ms']:.3f} ms, max {fr['latency_max_ms']:.2f} ms; "
           f"{fr['lost_commands']} lost of {fr['answered'] + fr['lost_commands']}; "

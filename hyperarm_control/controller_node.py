@@ -4,11 +4,11 @@
 The controller node ``hyperarm_controller``: the boundary PD law (3.3) over DDS.
 
 Each state message is checked, then answered at once from the ROS-free core: the command,
-stamped with the state's stamp, and the tracking vector. Answering in the state callback,
-not in a separate handler woken by it, saves one executor iteration per state; on this
-machine that iteration costs about 0.3 ms, a third of the 1 ms control period
-(bench/bench_loop.py). k1, k2, tau_d and the desired shape can be changed
-live; a change that breaks the gain conditions is rejected with the condition and its margin.
+stamped with the state's stamp, and the tracking vector. State, command and tracking go
+through the control loop's own thread (:mod:`hyperarm_sim.ros_loop`) as raw CDR, read and
+written in place (:mod:`hyperarm_sim.raw_message`); parameters and diagnostics stay on this
+node's executor. k1, k2, tau_d and the desired shape can be changed live; a change that
+breaks the gain conditions is rejected with the condition and its margin.
 """
 
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -21,18 +21,22 @@ from hyperarm_control.lyapunov import lyapunov
 from hyperarm_control.output import OutputFunctional
 from hyperarm_control.pd_law import PDLaw
 from hyperarm_control.stability import Certificate, certify, live_gain_conditions
+from hyperarm_sim.cdr_columns import joint_state_layout, LayoutError, wrench_stamped_layout
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.grid import Grid
 from hyperarm_sim.model import ArmModel
 from hyperarm_sim.params import arm_params, CONTROLLER_NODE, defaults, FIELDS
+from hyperarm_sim.raw_message import RawMessage, RawReader, read_stamp_ns
+from hyperarm_sim.ros_loop import LoopThread
 from hyperarm_sim.ros_support import (declare_schema, lean_publisher, parameter_value,
                                       run_node)
-from hyperarm_sim.sim_node import LOOP_QOS
+from hyperarm_sim.sim_node import LOOP_QOS, TIP_FRAME
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 TRACKING_FIELDS = ('y', 'y_d', 'e', 'e_dot', 'V', 'tau', 't')
 """Order of /hyperarm/tracking's data, t being the answered state's stamp [s] (the message
@@ -60,22 +64,25 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self._command_pub = lean_publisher(self, WrenchStamped, '/hyperarm/tendon_moment_cmd',
-                                           LOOP_QOS)
-        self._tracking_pub = lean_publisher(self, Float64MultiArray, '/hyperarm/tracking', 10)
+        self.loop = LoopThread(self)
+        self._command_pub = self.loop.publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd',
+                                                LOOP_QOS)
+        self._tracking_pub = self.loop.publisher(Float64MultiArray, '/hyperarm/tracking', 10)
+        self.loop.subscribe(JointState, '/hyperarm/state', LOOP_QOS, self._on_state)
         self._diag_pub = lean_publisher(self, DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, '/hyperarm/state', self._on_state, LOOP_QOS)
 
         self._last_q: np.ndarray | None = None
         self.states = self.rejected = self.commands = 0
         self._tracking_every = max(1, self.values['tracking_every'])
-        self._command = WrenchStamped()
-        self._command.header.frame_id = 'hyperarm_tip'
+        self._state_reader = RawReader(joint_state_layout)
+        self._command = RawMessage(serialize_message(
+            WrenchStamped(header=Header(frame_id=TIP_FRAME))), wrench_stamped_layout)
         self._tracking = Float64MultiArray()
         self._tracking.layout.dim = [MultiArrayDimension(
             label=','.join(TRACKING_FIELDS), size=len(TRACKING_FIELDS),
             stride=len(TRACKING_FIELDS))]
         self.create_timer(self.values['diagnostics_period'], self._publish_diagnostics)
+        self.loop.start()
         self.get_logger().info(
             f'k1 {self.law.gains.k1:g}, k2 {self.law.gains.k2:g}; full closed loop '
             f'{"certified stable" if self.certificate.stable else "NOT certified stable"} '
@@ -134,31 +141,34 @@ class ControllerNode(Node):
         self._background.submit(certify, self.model, law).add_done_callback(done)
 
     # --- loop ----------------------------------------------------------------------------
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes, _info: dict) -> None:
         self.states += 1
-        nodes = self.model.nodes
-        if len(msg.position) != nodes or len(msg.velocity) != nodes:
-            self._reject(f'state with {len(msg.position)} positions and {len(msg.velocity)} '
-                         f'velocities; the arm has {nodes} nodes')
+        try:
+            fields = self._state_reader.fields(data)
+        except LayoutError as err:
+            self._reject(f'state that is not a JointState ({err})')
             return
-        q = np.frombuffer(msg.position, dtype=float)
-        v = np.frombuffer(msg.velocity, dtype=float)
+        q, v, nodes = fields['position'], fields['velocity'], self.model.nodes
+        if q.size != nodes or v.size != nodes:
+            self._reject(f'state with {q.size} positions and {v.size} velocities; the arm '
+                         f'has {nodes} nodes')
+            return
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             self._reject('state with non-finite values')
             return
-        self._answer(q, v, msg.header.stamp)
+        self._answer(q, v, data)
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
         self.get_logger().warn(f'rejected a {why}; no command sent for it',
                                throttle_duration_sec=1.0)
 
-    def _answer(self, q: np.ndarray, v: np.ndarray, stamp) -> None:
+    def _answer(self, q: np.ndarray, v: np.ndarray, state: bytes) -> None:
         law = self.law
         tau = law(q, v)
-        self._command.header.stamp = stamp
-        self._command.wrench.torque.z = tau
-        self._command_pub.publish(self._command)
+        self._command.copy_stamp(state)
+        self._command.fields['torque_z'][0] = tau
+        self._command_pub.publish(self._command.serialized())
         self.commands += 1
         self._last_q = q
         if (self.commands - 1) % self._tracking_every:  # states 0, n, 2n, ...
@@ -168,7 +178,7 @@ class ControllerNode(Node):
         e_ddot = float(self.output(self.model.acceleration(q, v, tau)))
         weights = self.certificate.weights
         v_lyap = float(lyapunov(weights, self.model.arm.inertia_density, e, e_dot, e_ddot))
-        t = stamp.sec + stamp.nanosec * 1e-9
+        t = read_stamp_ns(state) * 1e-9
         self._tracking.data = [e + law.y_desired, law.y_desired, e, e_dot, v_lyap, tau, t]
         self._tracking_pub.publish(self._tracking)
 
@@ -235,7 +245,8 @@ class ControllerNode(Node):
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def destroy_node(self) -> None:
-        """Stop the certificate worker too."""
+        """Stop the loop thread and the certificate worker too."""
+        self.loop.stop()
         self._background.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
 

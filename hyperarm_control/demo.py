@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.metrics import settling_time
 from hyperarm_control.recorder_node import RECORDER_NODE
 from hyperarm_sim.params import CONTROLLER_NODE, SIM_NODE
+from hyperarm_sim.ros_loop import loop_node_name
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -121,7 +122,7 @@ class _Watcher:
 
     def recorder_follows(self, topics: tuple[str, ...]) -> bool:
         """Whether the recorder has subscribed to every one of ``topics``."""
-        return all(any(info.node_name == RECORDER_NODE for info in
+        return all(any(info.node_name == loop_node_name(RECORDER_NODE) for info in
                        self.node.get_subscriptions_info_by_topic(topic)) for topic in topics)
 
     def spin_until(self, done, timeout: float, procs: list[subprocess.Popen], what: str

@@ -10,15 +10,23 @@ source times and the publisher's sequence number. The parameters of the run's no
 once over their parameter services and stored in the bag, and /parameter_events is recorded,
 so a bag describes its own run. Chunks are flushed every ``flush_period``; SIGINT or SIGTERM
 finalise the bag. The bag format itself is :mod:`hyperarm_control.bag_writer` (ROS-free).
+
+The recorded topics are served by a loop thread of their own
+(:mod:`hyperarm_sim.ros_loop`): through the executor each message cost about 0.15 ms, and
+a lockstep run of 2000 states/s with its commands, moments and clock outran the recorder
+by more than the simulator's 1000-state history. Discovery, parameter clients and the flush
+timer stay on the executor; a lock keeps them and the loop off the bag at the same time.
 """
 
 from datetime import datetime
 import importlib
 import sys
+import threading
 from typing import Any
 
 from hyperarm_control.bag_writer import BagWriteError, BagWriter
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.ros_loop import LoopThread
 from hyperarm_sim.ros_support import run_node
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
@@ -97,6 +105,8 @@ class RecorderNode(Node):
         except (BagWriteError, OSError) as err:
             raise ParameterError('output', str(err), output) from None
 
+        self._bag_lock = threading.Lock()
+        self.loop = LoopThread(self)
         self._readers: dict[str, Any] = {}
         self._last_sequence: dict[str, int] = {}
         self._writer_count: dict[str, int] = {}
@@ -105,6 +115,7 @@ class RecorderNode(Node):
         self._parameter_clients: list = []
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(flush_period, self._flush)
+        self.loop.start()
         self.get_logger().info(f'recording {len(self.topics)} topics into {self.bag.directory}')
 
     def _declare(self, name: str, default, doc: str):
@@ -143,8 +154,10 @@ class RecorderNode(Node):
     def _subscribe(self, topic: str, msg_type: str, publishers) -> None:
         try:
             cls = message_class(msg_type)
-            self.bag.add_topic(topic, msg_type, [qos_dict(p.qos_profile) for p in publishers],
-                               str(publishers[0].topic_type_hash))
+            with self._bag_lock:
+                self.bag.add_topic(topic, msg_type,
+                                   [qos_dict(p.qos_profile) for p in publishers],
+                                   str(publishers[0].topic_type_hash))
         except (BagWriteError, ImportError, AttributeError, ValueError) as err:
             self.get_logger().error(f'cannot record {topic} ({msg_type}): {err}')
             self._readers[topic] = None
@@ -153,9 +166,8 @@ class RecorderNode(Node):
 
         def on_message(data: bytes, info: dict) -> None:
             self._write(topic, data, info)
-        self._readers[topic] = self.create_subscription(
-            cls, topic, on_message, adapted_qos([p.qos_profile for p in publishers]),
-            raw=True)
+        self._readers[topic] = self.loop.subscribe(
+            cls, topic, adapted_qos([p.qos_profile for p in publishers]), on_message)
         self.get_logger().info(f'recording {topic} ({msg_type}, {len(publishers)} '
                                f'publisher{"s" if len(publishers) > 1 else ""})')
 
@@ -166,8 +178,9 @@ class RecorderNode(Node):
             if last is not None and sequence > last + 1:
                 self._gaps[topic] = self._gaps.get(topic, 0) + sequence - last - 1
             self._last_sequence[topic] = sequence
-        self.bag.write(topic, data, info['received_timestamp'], info['source_timestamp'],
-                       sequence)
+        with self._bag_lock:
+            self.bag.write(topic, data, info['received_timestamp'], info['source_timestamp'],
+                           sequence)
 
     # --- parameters ----------------------------------------------------------------------
     def _ask_parameters(self, node: str) -> None:
@@ -177,8 +190,9 @@ class RecorderNode(Node):
 
         def got_values(names: list[str], future) -> None:
             values = future.result().values
-            self.bag.add_parameters(node, {n: parameter_value_to_python(v)
-                                           for n, v in zip(names, values)})
+            with self._bag_lock:
+                self.bag.add_parameters(node, {n: parameter_value_to_python(v)
+                                               for n, v in zip(names, values)})
             self.get_logger().info(f'stored the {len(names)} parameters of {node}')
 
         def got_names(future) -> None:
@@ -190,10 +204,12 @@ class RecorderNode(Node):
 
     # --- output --------------------------------------------------------------------------
     def _flush(self) -> None:
-        self.bag.flush()
+        with self._bag_lock:
+            self.bag.flush()
 
     def destroy_node(self) -> None:
-        """Finalise the bag: summary, statistics, metadata.yaml."""
+        """Stop the loop, then finalise the bag: summary, statistics, metadata.yaml."""
+        self.loop.stop()
         if not self.bag.closed:
             self.bag.add_metadata('hyperarm/recorder', {
                 'sequence_gaps': str(self.sequence_gaps),

@@ -76,7 +76,7 @@ SCHEMA: tuple[Field, ...] = (
           'hold the initial state, unpublished, until /hyperarm/state has this many '
           'subscribers (the controller, a recorder); lockstep waits for at least one'),
     Field((SIM_NODE,), 'backbone_period', float, 0.05,
-          'period of the /hyperarm/backbone marker [s]', False, 1e-3, 60.0),
+          'period of the /hyperarm/backbone marker, in simulated time [s]', False, 1e-3, 60.0),
     Field((SIM_NODE, CONTROLLER_NODE), 'diagnostics_period', float, 1.0,
           'period of /diagnostics [s]', False, 1e-2, 60.0),
     Field((CONTROLLER_NODE,), 'k1', float, 18.0, 'proportional gain k1 of (3.3)', True,

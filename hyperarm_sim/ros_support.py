@@ -81,7 +81,11 @@ def doubles(values: np.ndarray) -> array.array:
 
 
 def run_node(node_factory: Callable[[], Node], args=None) -> int:
-    """Spin one node until shutdown; a bad parameter is one line on stderr and exit code 2."""
+    """
+    Spin one node until shutdown; a bad parameter is one line on stderr and exit code 2.
+
+    A node whose control loop (its ``loop`` attribute) failed exits with code 1.
+    """
     rclpy.init(args=args)
     node = None
     try:
@@ -102,7 +106,8 @@ def run_node(node_factory: Callable[[], Node], args=None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    loop = getattr(node, 'loop', None)
+    return 1 if loop is not None and loop.failure is not None else 0
 
 
 def lean_publisher(node: Node, msg_type, topic: str, qos):

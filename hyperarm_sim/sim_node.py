@@ -3,34 +3,46 @@
 """
 The simulator node ``hyperarm_sim``: steps the arm PDE and publishes it as sensor messages.
 
-Free run: a timer at the control period steps the physics in real time under the latest
-command, which the subscription callback only stores. Lockstep: the node owns /clock and
-takes one control period as soon as the command answering the current state arrives, so a
-run is deterministic; that step runs in the command callback, because waking a separate
-handler costs one more executor iteration (about 0.3 ms here) per step. All physics lives
-in the ROS-free core.
+State, applied moment, backbone, /clock and the command go through the control loop's own
+thread (:mod:`hyperarm_sim.ros_loop`) as raw CDR (:mod:`hyperarm_sim.raw_message`);
+parameters, ``~/reset`` and diagnostics stay on this node's executor. Free run: the loop
+steps the physics in real time at each control period's deadline under the latest command,
+which the command handler only stores. Lockstep: the node owns /clock and takes one control
+period as soon as the command answering the current state arrives, so a run is
+deterministic. The backbone goes out with the first state of every ``backbone_period`` of
+simulated time, from the loop: a timer of its own on the executor would hold the
+interpreter lock against the loop 20 times a second. All physics lives in the ROS-free
+core.
 """
 
 import math
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, WrenchStamped
+from hyperarm_sim.cdr_columns import (joint_state_layout, LayoutError, marker_points_layout,
+                                      wrench_stamped_layout)
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.grid import Grid
 from hyperarm_sim.kinematics import backbone, bending_moment
 from hyperarm_sim.loop_stats import LoopStats
 from hyperarm_sim.model import ArmModel
 from hyperarm_sim.params import arm_params, defaults, SIM_NODE, SimSettings
-from hyperarm_sim.ros_support import (declare_schema, doubles, lean_publisher,
-                                      parameter_value, run_node, stamp_ns, stamp_of)
+from hyperarm_sim.raw_message import RawMessage, RawReader, read_stamp_ns
+from hyperarm_sim.ros_loop import LoopThread
+from hyperarm_sim.ros_support import (declare_schema, lean_publisher, parameter_value,
+                                      run_node, stamp_of)
 from hyperarm_sim.stepper import VerletStepper
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
@@ -58,9 +70,13 @@ the run has finished, still gets the last thousand.
 """
 
 MAX_CATCH_UP_S = 1.0
-"""Free run steps at most this much simulated time in one timer call; more is dropped."""
+"""Free run steps at most this much simulated time in one deadline; more is dropped."""
+
+START_POLL_NS = 10_000_000
+"""How often the loop looks for its readers before the run starts [ns]."""
 
 BASE_FRAME = 'hyperarm_base'
+TIP_FRAME = 'hyperarm_tip'
 
 
 class SimNode(Node):
@@ -86,41 +102,51 @@ class SimNode(Node):
                                  values['wait_for_subscribers'])
         self.wait_for_subscribers = max(values['wait_for_subscribers'], int(self.lockstep))
         self.period_ns = round(self.settings.control_period * 1e9)
+        self.backbone_every = max(1, round(values['backbone_period']
+                                           / self.settings.control_period))
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
+        self._lock = threading.Lock()  # the loop thread against ~/reset and the slow timers
+        self.loop = LoopThread(self)
         writer_qos = LOCKSTEP_QOS if self.lockstep else LOOP_QOS
-        self._state_pub = lean_publisher(self, JointState, '/hyperarm/state', writer_qos)
-        self._moment_pub = lean_publisher(self, WrenchStamped, '/hyperarm/tendon_moment',
-                                          writer_qos)
-        self._backbone_pub = lean_publisher(self, Marker, '/hyperarm/backbone', 10)
+        self._state_pub = self.loop.publisher(JointState, '/hyperarm/state', writer_qos)
+        self._moment_pub = self.loop.publisher(WrenchStamped, '/hyperarm/tendon_moment',
+                                               writer_qos)
+        self._clock_pub = self.loop.publisher(Clock, '/clock', 10) if self.lockstep else None
+        self._command_sub = self.loop.subscribe(
+            WrenchStamped, '/hyperarm/tendon_moment_cmd', LOOP_QOS, self._on_command)
+        self._backbone_pub = self.loop.publisher(Marker, '/hyperarm/backbone', 10)
         self._diag_pub = lean_publisher(self, DiagnosticArray, '/diagnostics', 10)
-        self._clock_pub = lean_publisher(self, Clock, '/clock', 10) if self.lockstep else None
-        self._command_sub = self.create_subscription(
-            WrenchStamped, '/hyperarm/tendon_moment_cmd', self._on_command, LOOP_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
 
-        self._state_msg = JointState(name=[f's_{i:03d}' for i in range(self.model.nodes)])
-        self._moment_msg = WrenchStamped()
-        self._moment_msg.header.frame_id = 'hyperarm_tip'
-        self._marker = self._make_marker()
+        self._state_msg = RawMessage(serialize_message(self._state_template()),
+                                     joint_state_layout)
+        self._moment_msg = RawMessage(serialize_message(
+            WrenchStamped(header=Header(frame_id=TIP_FRAME))), wrench_stamped_layout)
+        self._command_reader = RawReader(wrench_stamped_layout)
+        self._marker = RawMessage(serialize_message(self._marker_template()),
+                                  marker_points_layout)
+        self._marker_points = self._marker.fields['points'].reshape(-1, 3)
         self._restart()
 
-        if self.lockstep:
-            self.create_timer(self.command_timeout, self._lockstep_watchdog)
-        else:
-            self.create_timer(self.settings.control_period, self._step_free_run)
-        self.create_timer(values['backbone_period'], self._publish_backbone)
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics)
+        self.loop.start(self._next_deadline_ns, self._on_deadline)
         self.get_logger().info(
             f'{self.model.nodes} nodes, dt {self.settings.dt:g} s, control period '
             f'{self.settings.control_period:g} s, CFL {self.stepper.cfl_number:.3f}, '
             f'{"lockstep" if self.lockstep else "free run"}')
 
+    def _state_template(self) -> JointState:
+        zeros = np.zeros(self.model.nodes)
+        return JointState(name=[f's_{i:03d}' for i in range(self.model.nodes)],
+                          position=zeros, velocity=zeros, effort=zeros)
+
     # --- state -------------------------------------------------------------------------
     def _restart(self) -> None:
         self.state = self.settings.initial_state(self.model.grid)
         self.ticks = 0
+        self._next_backbone_tick = 0
         self.applied = self.safe_moment
         self.command: float | None = None
         self.command_received_ns = 0
@@ -146,20 +172,28 @@ class SimNode(Node):
         return self.get_clock().now().nanoseconds
 
     # --- inputs --------------------------------------------------------------------------
-    def _on_command(self, msg: WrenchStamped) -> None:
-        tau = msg.wrench.torque.z
-        now = time.monotonic_ns()
-        if not math.isfinite(tau):
-            self.dropped += 1
-            self.get_logger().warn('dropped a non-finite tendon moment command; the last good '
-                                   'one stays', throttle_duration_sec=1.0)
+    def _on_command(self, data: bytes, _info: dict) -> None:
+        received_ns = time.monotonic_ns()
+        try:
+            tau = float(self._command_reader.fields(data)['torque_z'][0])
+        except (LayoutError, KeyError):
+            self._drop('an undecodable tendon moment command')
             return
-        answered = stamp_ns(msg.header.stamp)
-        self.stats.answered(answered, now)
-        self.command, self.command_received_ns = tau, now
-        if self.lockstep and answered == self.awaited_ns:
-            self.answer = tau
-            self._step_lockstep()
+        if not math.isfinite(tau):
+            self._drop('a non-finite tendon moment command')
+            return
+        answered = read_stamp_ns(data)
+        with self._lock:
+            self.stats.answered(answered, received_ns)
+            self.command, self.command_received_ns = tau, received_ns
+            if self.lockstep and answered == self.awaited_ns:
+                self.answer = tau
+                self._step_lockstep()
+
+    def _drop(self, what: str) -> None:
+        self.dropped += 1
+        self.get_logger().warn(f'dropped {what}; the last good one stays',
+                               throttle_duration_sec=1.0)
 
     def _check_parameters(self, params) -> SetParametersResult:
         for param in params:
@@ -177,10 +211,13 @@ class SimNode(Node):
         for param in params:
             if param.name in ('tau_limit', 'safe_moment', 'command_timeout', 'stop_after'):
                 setattr(self, param.name, float(param.value))
+        self.loop.wake()  # command_timeout moves the lockstep deadline
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        self._restart()
+        with self._lock:
+            self._restart()
+        self.loop.wake()  # a diverged or finished loop was waiting without a deadline
         response.success = True
         response.message = 'reset to the initial state at t = 0'
         self.get_logger().info(response.message)
@@ -219,6 +256,22 @@ class SimNode(Node):
             self._finished_ns = time.monotonic_ns()
             self.get_logger().info(f'finished at t = {self.state.t:.6g} s after {self.ticks} '
                                    f'control periods in {self._wall_s():.3f} s wall')
+
+    def _next_deadline_ns(self) -> int | None:
+        if self.diverged or self.finished:
+            return None
+        if not self._started:
+            return time.monotonic_ns() + START_POLL_NS
+        if self.lockstep:  # the time to send the unanswered state again
+            return self._last_publish_ns + round(self.command_timeout * 1e9)
+        return self._start_ns + (self.ticks + 1) * self.period_ns
+
+    def _on_deadline(self) -> None:
+        with self._lock:
+            if self.lockstep:
+                self._lockstep_watchdog()
+            else:
+                self._step_free_run()
 
     def _readers_present(self) -> bool:
         return self._state_pub.get_subscription_count() >= self.wait_for_subscribers
@@ -265,47 +318,50 @@ class SimNode(Node):
                 self._start_ns = time.monotonic_ns()
                 self._publish_state(self.stamp_now_ns)
             return
-        if time.monotonic_ns() - self._last_publish_ns > self.command_timeout * 1e9:
+        if time.monotonic_ns() - self._last_publish_ns >= self.command_timeout * 1e9:
             self.retries += 1
             self._publish_state(self.stamp_now_ns)
 
     # --- outputs -------------------------------------------------------------------------
     def _publish_state(self, stamp: int) -> None:
-        header_stamp = stamp_of(stamp)
-        msg = self._state_msg
-        msg.header.stamp = header_stamp
-        msg.position = doubles(self.state.q)
-        msg.velocity = doubles(self.state.v)
-        msg.effort = doubles(bending_moment(self.model, self.state.q, self.applied))
+        state, moment = self._state_msg, self._moment_msg
+        state.set_stamp_ns(stamp)
+        state.fields['position'][:] = self.state.q
+        state.fields['velocity'][:] = self.state.v
+        state.fields['effort'][:] = bending_moment(self.model, self.state.q, self.applied)
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=header_stamp))
+            self._clock_pub.publish(Clock(clock=stamp_of(stamp)))
         self.awaited_ns = stamp
         now = time.monotonic_ns()
         self.stats.published(stamp, now)
         self._last_publish_ns = now
-        self._state_pub.publish(msg)
-        self._moment_msg.header.stamp = header_stamp
-        self._moment_msg.wrench.torque.z = float(self.applied)
-        self._moment_pub.publish(self._moment_msg)
+        self._state_pub.publish(state.serialized())
+        moment.set_stamp_ns(stamp)
+        moment.fields['torque_z'][0] = self.applied
+        self._moment_pub.publish(moment.serialized())
+        if self.ticks >= self._next_backbone_tick:
+            self._next_backbone_tick = (self.ticks // self.backbone_every + 1) \
+                * self.backbone_every
+            self._publish_backbone(stamp)
 
     def _wall_s(self) -> float:
         """Wall time since the loop started stepping (lockstep: since it connected)."""
         end = self._finished_ns or time.monotonic_ns()
         return (end - self._start_ns) * 1e-9
 
-    def _make_marker(self) -> Marker:
-        marker = Marker(ns='hyperarm', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+    def _marker_template(self) -> Marker:
+        marker = Marker(ns='hyperarm', id=0, type=Marker.LINE_STRIP, action=Marker.ADD,
+                        points=[Point() for _ in range(self.model.nodes)])
         marker.header.frame_id = BASE_FRAME
         marker.pose.orientation.w = 1.0
         marker.scale.x = 0.01 * self.model.arm.length
         marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.1, 0.6, 0.9, 1.0
         return marker
 
-    def _publish_backbone(self) -> None:
-        x, z = backbone(self.model, self.state.q)
-        self._marker.header.stamp = stamp_of(self.stamp_now_ns)
-        self._marker.points = [Point(x=float(a), y=0.0, z=float(b)) for a, b in zip(x, z)]
-        self._backbone_pub.publish(self._marker)
+    def _publish_backbone(self, stamp: int) -> None:
+        self._marker_points[:, 0], self._marker_points[:, 2] = backbone(self.model, self.state.q)
+        self._marker.set_stamp_ns(stamp)
+        self._backbone_pub.publish(self._marker.serialized())
 
     def _publish_diagnostics(self) -> None:
         p50, p99 = self.stats.percentiles_ms(50, 99)
@@ -328,7 +384,7 @@ class SimNode(Node):
             'watchdog_active': str(self.watchdog_active).lower(),
             'watchdog_events': str(self.watchdog_events),
             'step_overruns': str(self.overruns),
-            'dropped_nonfinite_commands': str(self.dropped),
+            'dropped_commands': str(self.dropped),
             'clamped_commands': str(self.clamped),
             'answered_commands': str(self.stats.answered_count),
             'lost_commands': str(self.stats.lost),
@@ -346,6 +402,11 @@ class SimNode(Node):
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diag)
+
+    def destroy_node(self) -> None:
+        """Stop the loop thread first: it publishes on this node's behalf."""
+        self.loop.stop()
+        super().destroy_node()
 
 
 def main(args=None) -> None:

@@ -9,6 +9,7 @@ from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.closed_loop import run_closed_loop
 from hyperarm_control.controller_node import TRACKING_FIELDS
 from hyperarm_control.presets import Preset
+from hyperarm_sim.cdr_columns import ENCAPSULATION
 from hyperarm_sim.sim_node import LOCKSTEP_QOS, LOOP_QOS
 import numpy as np
 import pytest
@@ -124,14 +125,18 @@ def test_live_gains_through_set_parameters_and_malformed_states():
         q, v = rng.normal(size=101), rng.normal(size=101)
         bad_length = state_message(preset, q[:50], v[:50], 1)
         bad_value = state_message(preset, np.where(np.arange(101) == 7, math.nan, q), v, 2)
+        not_cdr = ENCAPSULATION + bytes(8) + b'\xff\xff\xff\x7f'  # a 2 GB frame_id
         good = state_message(preset, q, v, 3)
-        for msg in (bad_length, bad_value, good):
+        other_layout = state_message(preset, 2 * q, v, 4)
+        other_layout.header.frame_id = 'a frame the simulator never sends'
+        for msg in (bad_length, bad_value, not_cdr, good, other_layout):
             state_pub.publish(msg)
             p.spin_for(0.2)
-        p.spin_until(lambda: commands, 10, 'the command for the good state')
-        assert [c.header.stamp.sec for c in commands] == [3]  # none for the malformed ones
-        expected = preset.replace(k1=25.0).law(q, v)
-        assert commands[0].wrench.torque.z == pytest.approx(expected, rel=1e-12)
+        p.spin_until(lambda: len(commands) == 2, 10, 'the commands for the good states')
+        assert [c.header.stamp.sec for c in commands] == [3, 4]  # none for the malformed ones
+        law = preset.replace(k1=25.0).law
+        assert commands[0].wrench.torque.z == pytest.approx(law(q, v), rel=1e-12)
+        assert commands[1].wrench.torque.z == pytest.approx(law(2 * q, v), rel=1e-12)
         # with the gate off, a breaking value is accepted and flagged in diagnostics
         diags = p.record(DiagnosticArray, '/diagnostics')
         assert call(p, setter, SetParameters.Request(

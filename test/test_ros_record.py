@@ -22,7 +22,9 @@ from hyperarm_control.bag_reader import read_bag
 from hyperarm_control.closed_loop import run_closed_loop
 from hyperarm_control.metrics import settling_time
 from hyperarm_control.presets import Preset
+from hyperarm_control.recorder_node import RECORDER_NODE
 from hyperarm_control.run_analysis import fitted_decay_rate
+from hyperarm_sim.ros_loop import loop_node_name
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -227,7 +229,7 @@ def test_a_live_k1_change_is_found_marked_and_compared(lockstep_bag, tmp_path):
             probe(domain) as p:
         p.spin_until(lambda: 'hyperarm_recorder' in p.node.get_node_names(), 120, 'recorder')
         with node_process(domain, CONTROLLER, STABLE):
-            p.spin_until(lambda: any(i.node_name == 'hyperarm_recorder' for i in
+            p.spin_until(lambda: any(i.node_name == loop_node_name(RECORDER_NODE) for i in
                                      p.node.get_subscriptions_info_by_topic(
                                          '/hyperarm/tendon_moment_cmd')), 120,
                          'the recorder to follow the controller')

@@ -7,6 +7,7 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.presets import Preset
+from hyperarm_sim.cdr_columns import ENCAPSULATION
 from hyperarm_sim.sim_node import LOOP_QOS
 import numpy as np
 import pytest
@@ -78,7 +79,13 @@ def test_clamp_nonfinite_and_watchdog():
         # a non-finite command is dropped and the last good one stays
         publish_commands(p, [1.5] * 20 + [math.nan, math.inf] * 10)
         assert moments[-1].wrench.torque.z == 1.5
-        p.spin_until(lambda: int(sim_diagnostics(diags)[-1]['dropped_nonfinite_commands']) >= 20,
+        # so is one that is not a WrenchStamped's CDR at all
+        for _ in range(5):
+            pub.publish(ENCAPSULATION + bytes(8) + b'\xff\xff\xff\x7f')
+            p.spin_for(0.002)
+        p.spin_for(0.1)
+        assert moments[-1].wrench.torque.z == 1.5
+        p.spin_until(lambda: int(sim_diagnostics(diags)[-1]['dropped_commands']) >= 25,
                      10, 'the drops to be counted')
         assert int(sim_diagnostics(diags)[-1]['clamped_commands']) > 0
         # silence: after command_timeout the safe moment (tau_d = -3.8) is held, and said

@@ -11,6 +11,7 @@ is left to the caller to decode one by one, so the fast path never guesses.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 ENCAPSULATION = b'\x00\x01\x00\x00'
 """CDR little-endian encapsulation header, which every message here starts with."""
 _HEADER = len(ENCAPSULATION)
+_FIRST = np.zeros(1, dtype=np.int64)
 
 
 class LayoutError(ValueError):
@@ -46,6 +48,11 @@ class _Cursor:
         self.pos += 4
         return value
 
+    def skip(self, size: int, count: int = 1) -> None:
+        """Step over ``count`` primitives of ``size`` bytes."""
+        self.align(size)
+        self.pos += size * count
+
     def string(self) -> None:
         length = self.uint32()  # moves pos past the prefix first
         self.pos += length
@@ -73,11 +80,21 @@ class StampedLayout:
     scalars: frozenset = frozenset()
     """Fields that are one double, not a sequence."""
 
+    @cached_property
+    def _prefix_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([o for o, _ in self.prefixes], dtype=np.int64),
+                np.array([v for _, v in self.prefixes], dtype=np.int64))
+
     def matches(self, buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Return which messages buf[starts[i]:] carry this layout's length prefixes."""
-        offsets = np.array([o for o, _ in self.prefixes], dtype=np.int64)
-        expected = np.array([v for _, v in self.prefixes], dtype=np.int64)
-        return prefixes_match(buf, starts, offsets, expected)
+        return prefixes_match(buf, starts, *self._prefix_arrays)
+
+    def fits(self, data: bytes) -> bool:
+        """Whether one serialised message has this layout's length and length prefixes."""
+        if len(data) != self.length:
+            return False
+        return bool(prefixes_match(np.frombuffer(data, dtype=np.uint8), _FIRST,
+                                   *self._prefix_arrays)[0])
 
     def columns(self, buf: np.ndarray, starts: np.ndarray) -> dict[str, np.ndarray]:
         """Decode messages buf[starts[i]:]: 'stamp_ns' and every double field, as arrays."""
@@ -141,3 +158,25 @@ def wrench_stamped_layout(data: bytes) -> StampedLayout:
         raise LayoutError('message ends early')
     return StampedLayout(len(data), tuple(cursor.prefixes), {'torque_z': (torque_z, 1)},
                          frozenset({'torque_z'}))
+
+
+def marker_points_layout(data: bytes) -> StampedLayout:
+    """
+    Work out the layout of a visualization_msgs/Marker; 'points' is its x, y, z run.
+
+    Only the fields before the points are walked: ns, id, type, action, pose, scale, color,
+    lifetime and frame_locked, in the order of Marker.msg.
+    """
+    cursor = _after_header(data)
+    cursor.string()  # ns
+    cursor.skip(4, 3)  # id, type, action
+    cursor.skip(8, 7 + 3)  # pose (position, orientation), scale
+    cursor.skip(4, 4 + 2)  # color (r, g, b, a), lifetime (sec, nanosec)
+    cursor.skip(1)  # frame_locked
+    count = cursor.uint32()
+    if count:
+        cursor.align(8)
+    start = cursor.pos
+    if start + 24 * count > len(data):
+        raise LayoutError('message ends early')
+    return StampedLayout(len(data), tuple(cursor.prefixes), {'points': (start, 3 * count)})
