@@ -98,16 +98,25 @@ class Bag:
 
 
 class _Columns:
-    """Collects one stamped topic, chunk by chunk, into columns."""
+    """
+    Collects one stamped topic, chunk by chunk, into columns filled in place.
+
+    The columns are allocated for ``expected`` messages (the count metadata.yaml gives) and
+    grown by doubling past it, so a complete bag's fields are copied once, from the chunk
+    into the column.
+    """
 
     def __init__(self, layout_of: Callable[[bytes], StampedLayout],
-                 one_by_one: Callable[[Any], dict[str, Any] | None]) -> None:
+                 one_by_one: Callable[[Any], dict[str, Any] | None], expected: int = 0
+                 ) -> None:
         self._layout_of = layout_of
         self._one_by_one = one_by_one
         self.layout: StampedLayout | None = None
         self.shape: dict[str, tuple] | None = None
         """Shape of every field; a message that differs is rejected."""
-        self.parts: list[dict[str, np.ndarray]] = []
+        self._columns: dict[str, np.ndarray] = {}
+        self._capacity = max(expected, 1024)
+        self.size = 0
         self.rejected = 0
 
     def add(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, log_ns: np.ndarray,
@@ -121,40 +130,61 @@ class _Columns:
             except LayoutError:
                 pass  # decoded one by one below, and rejected if they do not fit
             else:
-                self.shape = {'stamp_ns': ()}
-                self.shape.update({k: () if k in self.layout.scalars else (n,)
-                                   for k, (_, n) in self.layout.doubles.items()})
-        fast_rows = np.zeros(0, dtype=np.int64)
-        columns: dict[str, np.ndarray] = {}
+                self.shape = self.layout.shapes()
+        fast = np.zeros(starts.size, dtype=bool)
         if self.layout is not None:
-            length = self.layout.length
-            index = np.nonzero(ends - starts == length)[0]
+            index = np.nonzero(ends - starts == self.layout.length)[0]
             if index.size:
-                fast_rows = index[self.layout.matches(buf, starts[index])]
-                columns = self.layout.columns(buf, starts[fast_rows])
-        is_fast = np.zeros(starts.size, dtype=bool)
-        is_fast[fast_rows] = True
-        slow_rows, slow = [], []
-        for i in np.nonzero(~is_fast)[0]:
+                fast[index[self.layout.matches(buf, starts[index])]] = True
+        if fast.all():  # the common case: straight into the columns
+            rows = self._rows(starts.size)
+            self.layout.columns_into(buf, starts, rows)
+            rows['log_ns'][...], rows['publish_ns'][...] = log_ns, publish_ns
+            return
+        decoded: dict[int, dict[str, Any]] = {}
+        for i in np.nonzero(~fast)[0]:
             row = self._decoded(decode, buf[starts[i]:ends[i]].tobytes())
             if row is None:
                 self.rejected += 1
             else:
-                slow_rows.append(i)
-                slow.append(row)
-        if not fast_rows.size and not slow:
+                decoded[int(i)] = row
+        kept = np.nonzero(fast)[0] if not decoded else \
+            np.union1d(np.nonzero(fast)[0], np.fromiter(decoded, dtype=np.int64))
+        if not kept.size:
             return
-        rows = np.concatenate([fast_rows, np.asarray(slow_rows, dtype=np.int64)])
-        order = np.argsort(rows, kind='stable')
-        part = {}
-        for name in (columns or slow[0]):
-            pieces = [columns[name]] if columns else []
-            if slow:
-                pieces.append(np.array([r[name] for r in slow]))
-            part[name] = np.concatenate(pieces)[order]
-        kept = rows[order]
-        part['log_ns'], part['publish_ns'] = log_ns[kept], publish_ns[kept]
-        self.parts.append(part)
+        rows = self._rows(kept.size)
+        fast_at = np.nonzero(fast[kept])[0]
+        if fast_at.size:
+            block = self._shaped(fast_at.size)
+            self.layout.columns_into(buf, starts[kept[fast_at]], block)
+            for name in self.shape:
+                rows[name][fast_at] = block[name]
+        for at, i in enumerate(kept):
+            if not fast[i]:
+                for name in self.shape:
+                    rows[name][at] = decoded[int(i)][name]
+        rows['log_ns'][...], rows['publish_ns'][...] = log_ns[kept], publish_ns[kept]
+
+    def _shaped(self, count: int) -> dict[str, np.ndarray]:
+        out = {name: np.empty((count, *shape), dtype=np.int64 if name == 'stamp_ns'
+                              else np.float64) for name, shape in self.shape.items()}
+        out['log_ns'] = np.empty(count, dtype=np.int64)
+        out['publish_ns'] = np.empty(count, dtype=np.int64)
+        return out
+
+    def _rows(self, count: int) -> dict[str, np.ndarray]:
+        """Return writable views of the next ``count`` rows of every column."""
+        if not self._columns:
+            self._columns = self._shaped(max(self._capacity, count))
+        elif self.size + count > len(self._columns['log_ns']):
+            grown = self._shaped(max(2 * len(self._columns['log_ns']), self.size + count))
+            for name, column in self._columns.items():
+                grown[name][:self.size] = column[:self.size]
+            self._columns = grown
+        rows = {name: column[self.size:self.size + count]
+                for name, column in self._columns.items()}
+        self.size += count
+        return rows
 
     def _decoded(self, decode, data: bytes) -> dict[str, Any] | None:
         try:
@@ -168,12 +198,12 @@ class _Columns:
         return row if all(np.shape(row[k]) == size for k, size in self.shape.items()) else None
 
     def series(self) -> StampedSeries:
-        if not self.parts:
+        if not self.size:
             empty = np.zeros(0, dtype=np.int64)
             return StampedSeries(empty, empty, empty, {}, self.rejected)
-        joined = {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
-        return StampedSeries(joined.pop('stamp_ns'), joined.pop('log_ns'),
-                             joined.pop('publish_ns'), joined, self.rejected)
+        kept = {name: column[:self.size] for name, column in self._columns.items()}
+        return StampedSeries(kept.pop('stamp_ns'), kept.pop('log_ns'), kept.pop('publish_ns'),
+                             kept, self.rejected)
 
 
 def _joint_state_row(msg) -> dict[str, Any]:
@@ -204,7 +234,7 @@ def decode_stamped(topic: str, messages: list[tuple[int, int, bytes]],
     The same column decoding as a bag's, for messages that arrived over DDS (the analysis
     node); ``decode`` deserialises a message off the common layout.
     """
-    columns = _Columns(*STAMPED_TOPICS[topic])
+    columns = _Columns(*STAMPED_TOPICS[topic], len(messages))
     if messages:
         lengths = np.array([len(m[2]) for m in messages], dtype=np.int64)
         ends = np.cumsum(lengths)
@@ -245,15 +275,27 @@ def read_bag(path: Path, topics: set[str] | None = None) -> Bag:
     files = bag_files(path)
     bag = Bag(Path(path), files)
     wanted = set(STAMPED_TOPICS) | set(EVENT_TOPICS) if topics is None else set(topics)
+    expected = _listed_counts(Path(path))
     for file in files:
-        _read_file(file, bag, wanted)
+        _read_file(file, bag, wanted, expected)
     return bag
 
 
-def _read_file(file: Path, bag: Bag, wanted: set[str]) -> None:
+def _listed_counts(path: Path) -> dict[str, int]:
+    """Message count per topic in a bag directory's metadata.yaml ({} if it has none)."""
+    meta = path / 'metadata.yaml'
+    try:
+        info = _load_yaml(meta.read_text())['rosbag2_bagfile_information']
+        return {t['topic_metadata']['name']: int(t['message_count'])
+                for t in info['topics_with_message_count']}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return {}  # only a hint for the column sizes
+
+
+def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int]) -> None:
     if file.stat().st_size == 0:
         raise BagReadError(f'{file}: empty file, not an MCAP bag')
-    reader = _FileReader(bag, wanted)
+    reader = _FileReader(bag, wanted, expected)
     pending: deque[Future] = deque()
 
     def take(keep: int) -> None:
@@ -347,9 +389,10 @@ def walk_records(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 class _FileReader:
     """Routes one MCAP file's records to the bag: channels, columns, events, parameters."""
 
-    def __init__(self, bag: Bag, wanted: set[str]) -> None:
+    def __init__(self, bag: Bag, wanted: set[str], expected: dict[str, int]) -> None:
         self.bag = bag
         self.wanted = wanted
+        self.expected = expected
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.decoders: dict[int, Callable[[bytes], Any]] = {}
@@ -429,7 +472,8 @@ class _FileReader:
             return
         self.decoders[channel.id] = decoder
         if channel.topic in STAMPED_TOPICS:
-            self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[channel.topic])
+            self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[channel.topic],
+                                                   self.expected.get(channel.topic, 0))
 
     def finish(self) -> None:
         for channel_id, collector in self.collectors.items():

@@ -96,24 +96,42 @@ class StampedLayout:
         return bool(prefixes_match(np.frombuffer(data, dtype=np.uint8), _FIRST,
                                    *self._prefix_arrays)[0])
 
-    def columns(self, buf: np.ndarray, starts: np.ndarray) -> dict[str, np.ndarray]:
-        """Decode messages buf[starts[i]:]: 'stamp_ns' and every double field, as arrays."""
+    def shapes(self) -> dict[str, tuple]:
+        """Shape of one message's value of 'stamp_ns' and of every double field."""
+        out: dict[str, tuple] = {'stamp_ns': ()}
+        out.update({k: () if k in self.scalars else (n,) for k, (_, n) in self.doubles.items()})
+        return out
+
+    def columns_into(self, buf: np.ndarray, starts: np.ndarray,
+                     out: dict[str, np.ndarray]) -> None:
+        """
+        Decode messages buf[starts[i]:] into row i of ``out``'s arrays, in place.
+
+        ``out`` maps 'stamp_ns' (int64) and every double field (float64, of
+        :meth:`shapes`) to C-contiguous arrays of ``starts.size`` rows: each field is
+        copied once, straight from the chunk into its column.
+        """
         stamp = gather_rows(buf, starts + _HEADER, 8)
         sec = stamp[:, :4].copy().view('<i4')[:, 0].astype(np.int64)
         nanosec = stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64)
-        out = {'stamp_ns': sec * 1_000_000_000 + nanosec}
+        out['stamp_ns'][...] = sec * 1_000_000_000 + nanosec
         for name, (offset, count) in self.doubles.items():
-            values = gather_rows(buf, starts + offset, 8 * count).view('<f8')
-            out[name] = values[:, 0] if name in self.scalars else values
-        return out
+            gather_into(buf, starts + offset, 8 * count, out[name].reshape(-1).view(np.uint8))
 
 
 @numba.njit(cache=True)
+def gather_into(buf: np.ndarray, starts: np.ndarray, length: int, out: np.ndarray) -> None:
+    """Copy buf[starts[i]:starts[i] + length] to out[i * length:(i + 1) * length]."""
+    at = 0
+    for i in range(starts.size):
+        out[at:at + length] = buf[starts[i]:starts[i] + length]
+        at += length
+
+
 def gather_rows(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
     """Return buf[starts[i]:starts[i] + length] for every i, as the rows of one array."""
     rows = np.empty((starts.size, length), dtype=np.uint8)
-    for i in range(starts.size):
-        rows[i, :] = buf[starts[i]:starts[i] + length]
+    gather_into(buf, starts, length, rows.reshape(-1))
     return rows
 
 
