@@ -7,9 +7,10 @@ A free run of the stable preset (1 kHz state at 101 nodes, commands, tracking at
 diagnostics, backbone, /clock-less) is recorded by ``hyperarm_recorder`` as in ``hyperarm
 demo``. Dropped messages are counted from the bag itself: every message keeps its writer's
 publication sequence number, so a single-writer topic that lost nothing holds every number
-from its first to its last. Then the bag is read by ``read_bag`` (what ``hyperarm analyze``
-uses) and, in the same run, by a plain loop that decodes each state message with
-mcap-ros2-support; both rates are state messages per second of wall time.
+from its first to its last. Then the bag is read by ``read_bag`` as ``hyperarm analyze``
+reads it (state q and v, and every other topic it uses), with every field, and, in the same
+run, by a plain loop that decodes each state message with mcap-ros2-support; all rates are
+state messages per second of wall time.
 
     .venv/bin/python bench/bench_bag.py [--duration 60] [--keep DIR] [--json]
 """
@@ -30,6 +31,7 @@ from hyperarm_control.analyze import analyze_bag
 from hyperarm_control.bag_reader import read_bag, STATE_TOPIC
 from hyperarm_control.demo import DemoError, run_loop
 from hyperarm_control.presets import Preset
+from hyperarm_control.run_analysis import ANALYSED_FIELDS
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -88,11 +90,14 @@ def main() -> None:
         drops = dropped_by_sequence(mcap)
         states = drops[STATE_TOPIC]['recorded']
         read_bag(bag)  # compiles the record walk on a cold cache
-        times = []
+        times, times_all = [], []
         for _ in range(3):
             start = time.perf_counter()
-            read_bag(bag)
+            read_bag(bag, fields=ANALYSED_FIELDS)
             times.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            read_bag(bag)
+            times_all.append(time.perf_counter() - start)
         plain = plain_decode_rate(mcap, args.plain_most)
         start = time.perf_counter()
         metrics, _ = analyze_bag(bag)
@@ -112,7 +117,9 @@ def main() -> None:
                      'loop_latency_p99_ms': float(seen.sim_diagnostics['latency_p99_ms']),
                      'loop_lost_commands': int(seen.sim_diagnostics['lost_commands'])},
         'read': {'state_messages': states, 'read_bag_best_s': min(times),
-                 'read_bag_states_per_s': read_rate, 'plain_decode_states_per_s': plain,
+                 'read_bag_states_per_s': read_rate,
+                 'read_bag_all_fields_states_per_s': states / min(times_all),
+                 'plain_decode_states_per_s': plain,
                  'speedup': read_rate / plain, 'analyze_total_s': analyze_s,
                  'analyze_final_e': metrics['final_e']},
     }
@@ -125,9 +132,12 @@ def main() -> None:
     for topic, info in drops.items():
         print(f'  {topic:<30} {info["recorded"]:>7} recorded, {info["dropped"]} dropped '
               f'(first sequence number {info["first_sequence"]})')
-    print(f'recorder: {d["dropped"]} messages dropped in all')
-    print(f'read_bag: {r["read_bag_states_per_s"]:,.0f} state messages/s (best of 3, '
-          f'{r["read_bag_best_s"]:.2f} s for {states}); plain per-message decode '
+    print(f'recorder: {d["dropped"]} messages dropped in all; {states / args.duration:,.0f} '
+          f'states/s recorded; the loop meanwhile: latency p99 {d["loop_latency_p99_ms"]:.3f} '
+          f'ms, {d["loop_lost_commands"]} commands lost')
+    print(f'read_bag as analyze reads (q, v): {r["read_bag_states_per_s"]:,.0f} state '
+          f'messages/s (best of 3, {r["read_bag_best_s"]:.2f} s for {states}); every field: '
+          f'{r["read_bag_all_fields_states_per_s"]:,.0f}/s; plain per-message decode '
           f'{r["plain_decode_states_per_s"]:,.0f}/s: {r["speedup"]:.1f}x')
     print(f'hyperarm analyze of the bag, all metrics: {r["analyze_total_s"]:.2f} s')
 

@@ -8,7 +8,7 @@ from typing import Any
 from hyperarm_control import figures
 from hyperarm_control.bag_reader import read_bag
 from hyperarm_control.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.run_analysis import analyse, RunRecord
+from hyperarm_control.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
 from hyperarm_sim.kinematics import backbone
 from hyperarm_sim.params import read_params_file, resolve_preset
 import numpy as np
@@ -19,7 +19,7 @@ BACKBONE_SNAPSHOTS = 6
 
 def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], str]:
     """Read and analyse one bag; return the metrics and a warning ('' if the bag is whole)."""
-    bag = read_bag(Path(path))
+    bag = read_bag(Path(path), fields=ANALYSED_FIELDS)
     values = read_params_file(resolve_preset(params)) if params else None
     metrics = analyse(RunRecord.from_bag(bag, values))
     metrics['bag'] = str(path)

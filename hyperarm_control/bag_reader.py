@@ -14,7 +14,7 @@ message off the common layout, with mcap-ros2-support's decoder.
 
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from io import BytesIO
 from pathlib import Path
 import struct
@@ -107,10 +107,12 @@ class _Columns:
     """
 
     def __init__(self, layout_of: Callable[[bytes], StampedLayout],
-                 one_by_one: Callable[[Any], dict[str, Any] | None], expected: int = 0
-                 ) -> None:
+                 one_by_one: Callable[[Any], dict[str, Any] | None], expected: int = 0,
+                 keep: set[str] | None = None) -> None:
         self._layout_of = layout_of
         self._one_by_one = one_by_one
+        self._keep = keep
+        """Double fields to decode (None: all); the stamp is always kept."""
         self.layout: StampedLayout | None = None
         self.shape: dict[str, tuple] | None = None
         """Shape of every field; a message that differs is rejected."""
@@ -126,11 +128,14 @@ class _Columns:
             return
         if self.layout is None:
             try:
-                self.layout = self._layout_of(buf[starts[0]:ends[0]].tobytes())
+                layout = self._layout_of(buf[starts[0]:ends[0]].tobytes())
             except LayoutError:
                 pass  # decoded one by one below, and rejected if they do not fit
             else:
-                self.shape = self.layout.shapes()
+                if self._keep is not None:
+                    layout = replace(layout, doubles={k: v for k, v in layout.doubles.items()
+                                                      if k in self._keep})
+                self.layout, self.shape = layout, layout.shapes()
         fast = np.zeros(starts.size, dtype=bool)
         if self.layout is not None:
             index = np.nonzero(ends - starts == self.layout.length)[0]
@@ -193,6 +198,8 @@ class _Columns:
             return None
         if row is None:
             return None
+        if self._keep is not None:
+            row = {k: v for k, v in row.items() if k == 'stamp_ns' or k in self._keep}
         if self.shape is None:
             self.shape = {k: np.shape(v) for k, v in row.items()}
         return row if all(np.shape(row[k]) == size for k, size in self.shape.items()) else None
@@ -266,18 +273,21 @@ def bag_files(path: Path) -> list[Path]:
     return files
 
 
-def read_bag(path: Path, topics: set[str] | None = None) -> Bag:
+def read_bag(path: Path, topics: set[str] | None = None,
+             fields: dict[str, set[str]] | None = None) -> Bag:
     """
     Read a bag (directory or .mcap file); BagReadError if it holds nothing readable.
 
-    ``topics`` limits which stamped and event topics are decoded (default: all known).
+    ``topics`` limits which stamped and event topics are decoded (default: all known), and
+    ``fields`` which fields of a stamped topic (e.g. {STATE_TOPIC: {'position'}}; a topic
+    not named keeps all). Every message's layout is checked in full either way.
     """
     files = bag_files(path)
     bag = Bag(Path(path), files)
     wanted = set(STAMPED_TOPICS) | set(EVENT_TOPICS) if topics is None else set(topics)
     expected = _listed_counts(Path(path))
     for file in files:
-        _read_file(file, bag, wanted, expected)
+        _read_file(file, bag, wanted, expected, fields or {})
     return bag
 
 
@@ -292,10 +302,11 @@ def _listed_counts(path: Path) -> dict[str, int]:
         return {}  # only a hint for the column sizes
 
 
-def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int]) -> None:
+def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],
+               fields: dict[str, set[str]]) -> None:
     if file.stat().st_size == 0:
         raise BagReadError(f'{file}: empty file, not an MCAP bag')
-    reader = _FileReader(bag, wanted, expected)
+    reader = _FileReader(bag, wanted, expected, fields)
     pending: deque[Future] = deque()
 
     def take(keep: int) -> None:
@@ -389,10 +400,12 @@ def walk_records(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 class _FileReader:
     """Routes one MCAP file's records to the bag: channels, columns, events, parameters."""
 
-    def __init__(self, bag: Bag, wanted: set[str], expected: dict[str, int]) -> None:
+    def __init__(self, bag: Bag, wanted: set[str], expected: dict[str, int],
+                 fields: dict[str, set[str]]) -> None:
         self.bag = bag
         self.wanted = wanted
         self.expected = expected
+        self.fields = fields
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.decoders: dict[int, Callable[[bytes], Any]] = {}
@@ -473,7 +486,8 @@ class _FileReader:
         self.decoders[channel.id] = decoder
         if channel.topic in STAMPED_TOPICS:
             self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[channel.topic],
-                                                   self.expected.get(channel.topic, 0))
+                                                   self.expected.get(channel.topic, 0),
+                                                   self.fields.get(channel.topic))
 
     def finish(self) -> None:
         for channel_id, collector in self.collectors.items():

@@ -25,6 +25,9 @@ from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.params import coerce, defaults, FIELDS
 import numpy as np
 
+ANALYSED_FIELDS = {STATE_TOPIC: {'position', 'velocity'}}
+"""What the analysis decodes of a bag's stamped topics (read_bag's ``fields``): not effort."""
+
 LAW_FIELDS = ('k1', 'k2', 'tau_d', 'tau_limit', 'desired.amplitude', 'desired.wavenumber')
 DECAY_WINDOW = (0.02, 0.5)
 """The decay rate is fitted where the envelope of |e - e_final| lies in this fraction of its

@@ -117,6 +117,13 @@ def test_messages_off_the_common_layout_are_decoded_one_by_one_or_rejected(tmp_p
     rows = np.nonzero(states.stamp_ns == 5_000_000)[0]
     np.testing.assert_array_equal(states.fields['position'][rows[0]],
                                   states.fields['position'][rows[1]])
+    # only some fields decoded: the same rows, the same values, on both paths
+    some = read_bag(tmp_path / 'run', fields={'/hyperarm/state': {'velocity'}})
+    part = some.series['/hyperarm/state']
+    assert list(part.fields) == ['velocity'] and part.rejected == 1
+    np.testing.assert_array_equal(part.stamp_ns, states.stamp_ns)
+    np.testing.assert_array_equal(part.fields['velocity'], states.fields['velocity'])
+    assert some.series['/hyperarm/tendon_moment_cmd'].fields.keys() == {'torque_z'}
 
 
 def test_a_cut_bag_reads_its_flushed_part_and_recovers(tmp_path):
