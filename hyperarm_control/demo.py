@@ -31,6 +31,8 @@ import yaml
 
 STARTUP_TIMEOUT_S = 120.0
 """Both nodes import numpy, scipy and numba and compile on a cold cache: allow for it."""
+TRACKING_DRAINED_S = 0.5
+"""After a lockstep run, tracking silent this long means the last sample has arrived [s]."""
 STOP_GRACE_S = 10.0
 CONTROLLER_TOPICS = ('/hyperarm/tendon_moment_cmd', '/hyperarm/tracking')
 
@@ -99,6 +101,8 @@ class _Watcher:
         self.seen = Observed()
         self.lockstep = lockstep
         self._t0 = 0.0
+        self.last_tracking = 0.0
+        """Monotonic time of the last tracking message [s]."""
         if track:
             self.node.create_subscription(Float64MultiArray, '/hyperarm/tracking',
                                           self._on_tracking, 100)
@@ -106,6 +110,7 @@ class _Watcher:
                                       10)
 
     def _on_tracking(self, msg: Float64MultiArray) -> None:
+        self.last_tracking = time.monotonic()
         seen = self.seen
         if not seen.t and not self.lockstep:
             self._t0 = msg.data[6]  # free run: wall stamps, counted from the first seen
@@ -185,6 +190,10 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
         if lockstep:
             watcher.spin_until(lambda: seen.sim_diagnostics.get('message', '').startswith(
                 'finished'), 100 * duration + 60, procs, 'the lockstep run to finish')
+            if track:  # the loop can outrun this node: take what is still on its way
+                watcher.spin_until(lambda: time.monotonic() - watcher.last_tracking
+                                   > TRACKING_DRAINED_S, 60, procs,
+                                   'the last tracking messages')
         else:
             start = time.monotonic()
             watcher.spin_until(lambda: time.monotonic() - start >= duration, duration + 60,
@@ -213,13 +222,20 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
     return summary
 
 
+def _duration(t: np.ndarray, diag: dict, lockstep: bool) -> float:
+    """Lockstep: the simulated time the simulator reached; free run: the tracked wall span."""
+    if lockstep and 'sim_time_s' in diag:
+        return float(diag['sim_time_s'])  # tracking samples every n-th state, retries shift it
+    return float(t[-1] - (0.0 if lockstep else t[0])) if t.size else 0.0
+
+
 def summarise(seen: Observed, lockstep: bool) -> dict:
     """Return the demo's summary: final e, settling time, latency and lost commands."""
     diag = seen.sim_diagnostics
     t, e = np.asarray(seen.t), np.asarray(seen.e)
     return {
         'mode': 'lockstep' if lockstep else 'free_run',
-        'duration_s': float(t[-1] - (0.0 if lockstep else t[0])) if t.size else 0.0,
+        'duration_s': _duration(t, diag, lockstep),
         'final_e': float(e[-1]) if e.size else float('nan'),
         'settling_time_s': settling_time(t, e, start=0.0 if lockstep else None),
         'latency_p50_ms': float(diag.get('latency_p50_ms', 'nan')),
