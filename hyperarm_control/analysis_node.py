@@ -6,9 +6,10 @@ The analysis node ``hyperarm_analysis``: a run's metrics computed online from it
 Run it beside a live loop, or under ``ros2 bag play`` of a recorded run: it gives the numbers
 ``hyperarm analyze`` gives for the bag, because both feed the same decoding
 (:func:`hyperarm_control.bag_reader.decode_stamped`) and the same
-:func:`hyperarm_control.run_analysis.analyse`. The 1 kHz topics are kept serialised
-(``raw=True``) and decoded column-wise when a report is asked for: on ``~/report``
-(std_srvs/Trigger, the JSON in the response's message) and at shutdown, into ``report``.
+:func:`hyperarm_control.run_analysis.analyse`. The 1 kHz topics are kept serialised, taken
+by a loop thread of their own (:mod:`hyperarm_sim.ros_loop`) as the recorder's are, and
+decoded column-wise when a report is asked for: on ``~/report`` (std_srvs/Trigger, the JSON
+in the response's message) and at shutdown, into ``report``.
 
 Latency is measured from the source times the messages carry. Live, that is the loop's
 latency, as in the bag; under ``ros2 bag play`` it is the player's timing, not the loop's.
@@ -25,6 +26,7 @@ from hyperarm_control.bag_reader import (COMMAND_TOPIC, decode_stamped, DIAGNOST
 from hyperarm_control.run_analysis import analyse, AnalysisError, public, RunRecord
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.params import defaults, read_params_file, resolve_preset
+from hyperarm_sim.ros_loop import LoopThread
 from hyperarm_sim.ros_support import run_node
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
@@ -57,14 +59,15 @@ class AnalysisNode(Node):
         self.values.update(read_params_file(resolve_preset(spec)))
         self.raw: dict[str, list[tuple[int, int, bytes]]] = {topic: [] for topic in STAMPED}
         self.events: dict[str, list] = {DIAGNOSTICS_TOPIC: [], PARAMETER_EVENTS_TOPIC: []}
+        self.loop = LoopThread(self)
         for topic, cls in STAMPED.items():
-            self.create_subscription(cls, topic, self._keeper(topic), ANY_WRITER_QOS,
-                                     raw=True)
+            self.loop.subscribe(cls, topic, ANY_WRITER_QOS, self._keeper(topic))
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                  self._event_keeper(DIAGNOSTICS_TOPIC), 100)
         self.create_subscription(ParameterEvent, PARAMETER_EVENTS_TOPIC,
                                  self._event_keeper(PARAMETER_EVENTS_TOPIC), 1000)
         self.create_service(Trigger, '~/report', self._on_report)
+        self.loop.start()
 
     def _keeper(self, topic: str):
         kept = self.raw[topic]
@@ -82,7 +85,7 @@ class AnalysisNode(Node):
 
     def report(self) -> dict:
         """Return the metrics of everything received so far (AnalysisError if too little)."""
-        series = {topic: decode_stamped(topic, messages,
+        series = {topic: decode_stamped(topic, list(messages),  # the loop thread appends
                                         lambda data, cls=STAMPED[topic]:
                                         deserialize_message(data, cls))
                   for topic, messages in self.raw.items()}
@@ -99,7 +102,8 @@ class AnalysisNode(Node):
         return response
 
     def destroy_node(self) -> None:
-        """Write the final report, if asked for one and there is a run to report."""
+        """Stop the loop, then write the final report if asked for one and there is a run."""
+        self.loop.stop()
         if self.report_path:
             try:
                 Path(self.report_path).write_text(json.dumps(self.report()) + '\n')
