@@ -56,7 +56,7 @@ def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record
              ) -> Path:
     """Write the node settings the demo adds on top of the preset."""
     sim = {'lockstep': lockstep, 'diagnostics_period': 0.5,
-           'wait_for_subscribers': 2 if record else 1, **extra}
+           'wait_for_subscribers': 2 if record else 1, 'start_on_answer': True, **extra}
     if lockstep:
         sim['stop_after'] = float(duration)
     path = run_dir / 'demo_overrides.yaml'

@@ -33,23 +33,30 @@ class LoopStats:
     """How many states got their command."""
     _histogram: np.ndarray = field(default_factory=lambda: np.zeros(BINS, dtype=np.int64))
     _max_ns: int = 0
+    _published: int = 0
     _pending: OrderedDict = field(default_factory=OrderedDict)
+    """Stamp -> (monotonic send time, publication index) of the unanswered states, oldest first."""
 
     def published(self, stamp_ns: int, when_ns: int) -> None:
         """Note that the state stamped ``stamp_ns`` went out at monotonic time ``when_ns``."""
-        self._pending[stamp_ns] = when_ns
-        while len(self._pending) > ANSWER_WINDOW:
+        self._published += 1
+        self._pending[stamp_ns] = (when_ns, self._published)
+        self._pending.move_to_end(stamp_ns)  # a state sent again is as young as its last send
+        while True:
+            _, (_, index) = next(iter(self._pending.items()))
+            if index > self._published - ANSWER_WINDOW:
+                return
             self._pending.popitem(last=False)
             if self.answered_count:  # before the first answer nobody is listening yet
                 self.lost += 1
 
     def answered(self, stamp_ns: int, when_ns: int) -> bool:
         """Note a command answering ``stamp_ns``; False if no such state is pending."""
-        sent = self._pending.pop(stamp_ns, None)
-        if sent is None:
+        pending = self._pending.pop(stamp_ns, None)
+        if pending is None:
             self.late += 1
             return False
-        latency = max(0, when_ns - sent)
+        latency = max(0, when_ns - pending[0])
         self._histogram[min(latency // BIN_NS, BINS - 1)] += 1
         self._max_ns = max(self._max_ns, latency)
         self.answered_count += 1

@@ -75,6 +75,9 @@ SCHEMA: tuple[Field, ...] = (
     Field((SIM_NODE,), 'wait_for_subscribers', int, 0,
           'hold the initial state, unpublished, until /hyperarm/state has this many '
           'subscribers (the controller, a recorder); lockstep waits for at least one'),
+    Field((SIM_NODE,), 'start_on_answer', bool, False,
+          'free run: once the subscribers are there, offer the initial state every 10 ms '
+          'until a command answers it, and start the clock only then'),
     Field((SIM_NODE,), 'backbone_period', float, 0.05,
           'period of the /hyperarm/backbone marker, in simulated time [s]', False, 1e-3, 60.0),
     Field((SIM_NODE, CONTROLLER_NODE), 'diagnostics_period', float, 1.0,

@@ -101,6 +101,7 @@ class SimNode(Node):
             raise ParameterError('wait_for_subscribers', 'must be >= 0',
                                  values['wait_for_subscribers'])
         self.wait_for_subscribers = max(values['wait_for_subscribers'], int(self.lockstep))
+        self.start_on_answer: bool = values['start_on_answer']
         self.period_ns = round(self.settings.control_period * 1e9)
         self.backbone_every = max(1, round(values['backbone_period']
                                            / self.settings.control_period))
@@ -129,6 +130,10 @@ class SimNode(Node):
                                   marker_points_layout)
         self._marker_points = self._marker.fields['points'].reshape(-1, 3)
         self._restart()
+        # The first call compiles the kernel or loads it from numba's cache, 0.1 s or more:
+        # in the loop's first period that stalled the loop past command_timeout.
+        self.stepper.hold(self.settings.initial_state(self.model.grid), 1,
+                          self.settings.steps_per_tick, self.safe_moment)
 
         self.create_timer(values['diagnostics_period'], self._publish_diagnostics)
         self.loop.start(self._next_deadline_ns, self._on_deadline)
@@ -282,6 +287,12 @@ class SimNode(Node):
         now = time.monotonic_ns()
         if not self._started:
             if not self._readers_present():
+                return
+            if self.start_on_answer and not self.stats.answered_count:
+                # The writer sees a reader before the reader knows the writer, and a best
+                # effort state sent in between is lost: offer the initial state until a
+                # command answers it, then start the clock.
+                self._publish_state(self.stamp_now_ns)
                 return
             self._started, self._start_ns = True, now
         due = (now - self._start_ns) // self.period_ns - self.ticks

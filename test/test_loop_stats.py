@@ -43,3 +43,16 @@ def test_unanswered_states_are_lost_once_the_window_passes_and_late_answers_coun
     assert stats.lost == 10
     assert not stats.answered(1, 10**9)  # its state was already counted lost
     assert stats.late == 1 and stats.answered_count == 1
+
+
+def test_a_state_left_unanswered_among_answered_ones_is_lost_once_the_window_passes():
+    stats = LoopStats()
+    stats.published(0, 0)
+    stats.answered(0, 300_000)
+    stats.published(1, 1)  # never answered, while every later state is
+    for k in range(2, ANSWER_WINDOW + 1):
+        stats.published(k, k)
+        stats.answered(k, k + 300_000)
+    assert stats.lost == 0  # 49 states later: still in the window
+    stats.published(ANSWER_WINDOW + 1, 0)
+    assert stats.lost == 1
