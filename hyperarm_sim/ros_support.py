@@ -1,15 +1,13 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""What both nodes need from ROS: schema parameters, stamps, sequences, and a main loop."""
+"""What the nodes need from ROS: schema parameters, stamps, lean publishers, and a main loop."""
 
-import array
 import sys
 from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.params import coerce, Field, SCHEMA, SHARED
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
@@ -66,18 +64,6 @@ def parameter_value(param: Parameter) -> Any:
 def stamp_of(ns: int) -> Time:
     """Build a builtin_interfaces/Time from integer nanoseconds."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def stamp_ns(stamp: Time) -> int:
-    """Read a builtin_interfaces/Time as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def doubles(values: np.ndarray) -> array.array:
-    """Convert to the array.array('d') that message sequence fields take without a copy loop."""
-    out = array.array('d')
-    out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
-    return out
 
 
 def run_node(node_factory: Callable[[], Node], args=None) -> int:
