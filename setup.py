@@ -30,10 +30,10 @@ setup(
     entry_points={
         'console_scripts': [
             'hyperarm = hyperarm_control.cli:main',
-            'sim_node = hyperarm_sim.sim_node:main',
-            'controller_node = hyperarm_control.controller_node:main',
-            'recorder_node = hyperarm_control.recorder_node:main',
-            'analysis_node = hyperarm_control.analysis_node:main',
+            'sim_node = hyperarm_sim.ros.sim_node:main',
+            'controller_node = hyperarm_control.ros.controller_node:main',
+            'recorder_node = hyperarm_control.ros.recorder_node:main',
+            'analysis_node = hyperarm_control.ros.analysis_node:main',
         ],
     },
 )

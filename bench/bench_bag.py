@@ -27,11 +27,11 @@ import sys
 import tempfile
 import time
 
-from hyperarm_control.analyze import analyze_bag
-from hyperarm_control.bag_reader import read_bag, STATE_TOPIC
-from hyperarm_control.demo import DemoError, run_loop
-from hyperarm_control.presets import Preset
-from hyperarm_control.run_analysis import ANALYSED_FIELDS
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.analyze import analyze_bag
+from hyperarm_control.records.bag_reader import read_bag, STATE_TOPIC
+from hyperarm_control.records.run_analysis import ANALYSED_FIELDS
+from hyperarm_control.ros.demo import DemoError, run_loop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np

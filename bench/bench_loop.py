@@ -25,8 +25,8 @@ import sys
 import tempfile
 import time
 
-from hyperarm_control.demo import DemoError, run_loop
-from hyperarm_control.presets import Preset
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.ros.demo import DemoError, run_loop
 
 PINGPONG = Path(__file__).with_name('pingpong.py')
 

@@ -19,8 +19,8 @@ import platform
 import statistics
 import time
 
-from hyperarm_control.closed_loop import run_closed_loop
-from hyperarm_control.presets import Preset
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.presets import Preset
 import numpy as np
 from scipy.integrate import solve_ivp
 

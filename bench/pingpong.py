@@ -4,10 +4,10 @@
 The floor under the loop's latency: the same messages over the same DDS, with no work done.
 
 Two processes, run by bench/bench_loop.py on a private domain. ``ping`` sends a 101-node
-JointState every millisecond from a :class:`~hyperarm_sim.ros_loop.LoopThread`, as the
+JointState every millisecond from a :class:`~hyperarm_sim.ros.loop_thread.LoopThread`, as the
 simulator does; ``echo`` answers each with a WrenchStamped carrying its stamp, as the
 controller does, but computes nothing. ``ping`` keeps the same books as the simulator
-(:class:`~hyperarm_sim.loop_stats.LoopStats`) and prints them as one JSON line. What the
+(:class:`~hyperarm_sim.loop.loop_stats.LoopStats`) and prints them as one JSON line. What the
 nodes add over this is what the physics, the law and their executors cost.
 
     .venv/bin/python bench/pingpong.py echo
@@ -21,11 +21,11 @@ import threading
 import time
 
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_sim.cdr_columns import joint_state_layout, wrench_stamped_layout
-from hyperarm_sim.loop_stats import LoopStats
-from hyperarm_sim.raw_message import RawMessage, read_stamp_ns
-from hyperarm_sim.ros_loop import LoopThread
-from hyperarm_sim.sim_node import LOOP_QOS
+from hyperarm_sim.loop.loop_stats import LoopStats
+from hyperarm_sim.ros.loop_thread import LoopThread
+from hyperarm_sim.ros.sim_node import LOOP_QOS
+from hyperarm_sim.wire.cdr_columns import joint_state_layout, wrench_stamped_layout
+from hyperarm_sim.wire.raw_message import RawMessage, read_stamp_ns
 import numpy as np
 import rclpy
 from rclpy.node import Node

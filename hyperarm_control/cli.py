@@ -11,9 +11,9 @@ import signal
 import sys
 from typing import Sequence
 
-from hyperarm_control.bag_reader import BagReadError
-from hyperarm_control.bag_writer import BagWriteError
-from hyperarm_control.run_analysis import AnalysisError
+from hyperarm_control.records.bag_reader import BagReadError
+from hyperarm_control.records.bag_writer import BagWriteError
+from hyperarm_control.records.run_analysis import AnalysisError
 from hyperarm_sim.errors import ParameterError
 import numpy as np
 
@@ -158,7 +158,7 @@ def _print_certificate(preset, certificate) -> None:
 
 
 def _write_outputs(out: Path, run) -> list[Path]:
-    from hyperarm_control import figures
+    from hyperarm_control.records import figures
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
     s = preset.grid.s
@@ -189,8 +189,8 @@ def _print_summary(summary: dict) -> None:
 
 
 def _simulate(args, spec: str) -> int:
-    from hyperarm_control.closed_loop import run_closed_loop
-    from hyperarm_control.presets import Preset
+    from hyperarm_control.law.closed_loop import run_closed_loop
+    from hyperarm_control.law.presets import Preset
     preset = Preset.load(spec, args.overrides)
     run = run_closed_loop(preset, args.duration)
     summary = run.summary()
@@ -209,9 +209,9 @@ def _interrupt(signum, frame) -> None:
 
 
 def _demo(args) -> int:
-    from hyperarm_control import figures
-    from hyperarm_control.demo import DemoError, run_demo
-    from hyperarm_control.presets import Preset
+    from hyperarm_control.records import figures
+    from hyperarm_control.ros.demo import DemoError, run_demo
+    from hyperarm_control.law.presets import Preset
     preset = Preset.load(args.preset)
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
     try:
@@ -243,14 +243,14 @@ def _demo(args) -> int:
 
 def preset_prediction(preset) -> float:
     """Return the steady e that the certificate predicts for ``preset``."""
-    from hyperarm_control.stability import desired_equilibrium
+    from hyperarm_control.law.stability import desired_equilibrium
     return desired_equilibrium(preset.model, preset.law).closed_loop_final_e
 
 
 def _analyze(args) -> int:
-    from hyperarm_control.analyze import (analyze_bag, compare_figure, COMPARED,
-                                          report_lines, write_plots)
-    from hyperarm_control.run_analysis import public
+    from hyperarm_control.records.analyze import (analyze_bag, compare_figure, COMPARED,
+                                                  report_lines, write_plots)
+    from hyperarm_control.records.run_analysis import public
     metrics, warning = analyze_bag(args.bag, args.params)
     if warning:
         print(f'hyperarm analyze: warning: {warning}', file=sys.stderr)
@@ -289,8 +289,8 @@ def _cell(value) -> str:
 
 
 def _recover(args) -> int:
-    from hyperarm_control.bag_writer import recover_bag
-    from hyperarm_control.bag_reader import bag_files
+    from hyperarm_control.records.bag_writer import recover_bag
+    from hyperarm_control.records.bag_reader import bag_files
     bag_files(args.bag)  # a missing path or an empty directory: BagReadError
     result = recover_bag(args.bag)
     if not result.error:
@@ -307,8 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == 'certify':
-            from hyperarm_control.presets import Preset
-            from hyperarm_control.stability import certify
+            from hyperarm_control.law.presets import Preset
+            from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
             if args.json:

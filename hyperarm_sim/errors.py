@@ -1,6 +1,8 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""The one exception type that bad parameters raise."""
+"""The one exception type that bad parameters raise, and the checks that raise it."""
+
+import math
 
 
 class ParameterError(ValueError):
@@ -12,3 +14,22 @@ class ParameterError(ValueError):
         self.name = name
         self.rule = rule
         self.value = value
+
+
+def require_finite(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise if it is not a finite real number."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, 'must be a real number', value) from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(name, 'must be a finite real number', value)
+    return number
+
+
+def require_positive(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise if it is not finite and > 0."""
+    number = require_finite(name, value)
+    if number <= 0.0:
+        raise ParameterError(name, 'must be > 0', value)
+    return number

@@ -15,10 +15,10 @@ from pathlib import Path
 import sys
 from typing import Any, Iterable, Mapping
 
-from hyperarm_sim.arm import ArmParams, require_finite, require_positive
-from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.grid import Grid
-from hyperarm_sim.stepper import ArmState
+from hyperarm_sim.errors import ParameterError, require_finite, require_positive
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.grid import Grid
+from hyperarm_sim.physics.stepper import ArmState
 import numpy as np
 import yaml
 

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Shared fixtures: the presets, and helpers that build arms without a params file."""
 
-from hyperarm_control.presets import Preset
+from hyperarm_control.law.presets import Preset
 import pytest
 
 

@@ -43,10 +43,10 @@ def new_domain() -> int:
     return next(_DOMAINS) % 100 + 1
 
 
-NODE_SECTIONS = {'hyperarm_sim.sim_node': 'hyperarm_sim',
-                 'hyperarm_control.controller_node': 'hyperarm_controller',
-                 'hyperarm_control.recorder_node': 'hyperarm_recorder',
-                 'hyperarm_control.analysis_node': 'hyperarm_analysis'}
+NODE_SECTIONS = {'hyperarm_sim.ros.sim_node': 'hyperarm_sim',
+                 'hyperarm_control.ros.controller_node': 'hyperarm_controller',
+                 'hyperarm_control.ros.recorder_node': 'hyperarm_recorder',
+                 'hyperarm_control.ros.analysis_node': 'hyperarm_analysis'}
 
 
 def overlay_file(section: str, overrides: dict) -> Path:

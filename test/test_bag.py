@@ -9,8 +9,8 @@ import subprocess
 import sys
 
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.bag_reader import read_bag
-from hyperarm_control.bag_writer import BagWriter, recover_bag
+from hyperarm_control.records.bag_reader import read_bag
+from hyperarm_control.records.bag_writer import BagWriter, recover_bag
 from hyperarm_sim.params import read_params_file, resolve_preset
 from mcap.reader import make_reader
 import numpy as np

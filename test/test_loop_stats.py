@@ -4,7 +4,7 @@
 
 import math
 
-from hyperarm_sim.loop_stats import ANSWER_WINDOW, BIN_NS, BINS, LoopStats
+from hyperarm_sim.loop.loop_stats import ANSWER_WINDOW, BIN_NS, BINS, LoopStats
 import numpy as np
 
 

@@ -4,9 +4,9 @@
 
 import math
 
-from hyperarm_control.closed_loop import run_closed_loop
-from hyperarm_control.metrics import settling_time
-from hyperarm_control.run_analysis import fitted_decay_rate, overshoot_percent
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.records.run_analysis import fitted_decay_rate, overshoot_percent
 import numpy as np
 import pytest
 

@@ -4,10 +4,10 @@
 
 import math
 
-from hyperarm_sim.arm import ArmParams
-from hyperarm_sim.feedback import LinearFeedback
-from hyperarm_sim.model import ArmModel
-from hyperarm_sim.stepper import ArmState, Trajectory, VerletStepper
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.feedback import LinearFeedback
+from hyperarm_sim.physics.model import ArmModel
+from hyperarm_sim.physics.stepper import ArmState, Trajectory, VerletStepper
 import numpy as np
 import pytest
 

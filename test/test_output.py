@@ -4,12 +4,12 @@
 
 import math
 
-from hyperarm_control.closed_loop import run_closed_loop
-from hyperarm_control.output import OutputFunctional
-from hyperarm_control.presets import Preset
-from hyperarm_control.stability import desired_equilibrium, error_dynamics
-from hyperarm_sim.arm import ArmParams
-from hyperarm_sim.model import ArmModel
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.output import OutputFunctional
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import desired_equilibrium, error_dynamics
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.model import ArmModel
 import numpy as np
 from scipy.integrate import solve_ivp
 

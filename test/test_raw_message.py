@@ -3,9 +3,9 @@
 """Messages written and read in place, checked against rclpy's own (de)serialisation."""
 
 from geometry_msgs.msg import Point, WrenchStamped
-from hyperarm_sim.cdr_columns import (joint_state_layout, LayoutError, marker_points_layout,
-                                      wrench_stamped_layout)
-from hyperarm_sim.raw_message import RawMessage, RawReader, read_stamp_ns
+from hyperarm_sim.wire.cdr_columns import (joint_state_layout, LayoutError, marker_points_layout,
+                                           wrench_stamped_layout)
+from hyperarm_sim.wire.raw_message import RawMessage, RawReader, read_stamp_ns
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message

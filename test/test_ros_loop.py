@@ -6,11 +6,11 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.closed_loop import run_closed_loop
-from hyperarm_control.controller_node import TRACKING_FIELDS
-from hyperarm_control.presets import Preset
-from hyperarm_sim.cdr_columns import ENCAPSULATION
-from hyperarm_sim.sim_node import LOCKSTEP_QOS, LOOP_QOS
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.ros.controller_node import TRACKING_FIELDS
+from hyperarm_sim.ros.sim_node import LOCKSTEP_QOS, LOOP_QOS
+from hyperarm_sim.wire.cdr_columns import ENCAPSULATION
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 pytestmark = pytest.mark.ros
 STABLE = ROOT / 'params' / 'stable.yaml'
 SECTION4 = ROOT / 'params' / 'paper_section4.yaml'
-SIM, CONTROLLER = 'hyperarm_sim.sim_node', 'hyperarm_control.controller_node'
+SIM, CONTROLLER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.controller_node'
 
 
 def test_closed_loop_converges_on_the_stable_preset():

@@ -4,7 +4,7 @@
 
 import time
 
-from hyperarm_sim.ros_loop import loop_node_name, LoopThread
+from hyperarm_sim.ros.loop_thread import loop_node_name, LoopThread
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import new_domain, probe

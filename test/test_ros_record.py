@@ -18,13 +18,13 @@ import sys
 import time
 from typing import Iterator
 
-from hyperarm_control.bag_reader import read_bag
-from hyperarm_control.closed_loop import run_closed_loop
-from hyperarm_control.metrics import settling_time
-from hyperarm_control.presets import Preset
-from hyperarm_control.recorder_node import RECORDER_NODE
-from hyperarm_control.run_analysis import fitted_decay_rate
-from hyperarm_sim.ros_loop import loop_node_name
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.bag_reader import read_bag
+from hyperarm_control.records.run_analysis import fitted_decay_rate
+from hyperarm_control.ros.recorder_node import RECORDER_NODE
+from hyperarm_sim.ros.loop_thread import loop_node_name
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -39,9 +39,9 @@ from std_srvs.srv import Trigger
 pytestmark = pytest.mark.ros
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
 STABLE = ROOT / 'params' / 'stable.yaml'
-SIM, RECORDER = 'hyperarm_sim.sim_node', 'hyperarm_control.recorder_node'
-CONTROLLER = 'hyperarm_control.controller_node'
-ANALYSIS = 'hyperarm_control.analysis_node'
+SIM, RECORDER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.recorder_node'
+CONTROLLER = 'hyperarm_control.ros.controller_node'
+ANALYSIS = 'hyperarm_control.ros.analysis_node'
 DURATION = 3.0
 PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise',
                  'max_abs_tau', 'control_effort', 'decay_rate', 'lost_commands',

@@ -6,9 +6,9 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.presets import Preset
-from hyperarm_sim.cdr_columns import ENCAPSULATION
-from hyperarm_sim.sim_node import LOOP_QOS
+from hyperarm_control.law.presets import Preset
+from hyperarm_sim.ros.sim_node import LOOP_QOS
+from hyperarm_sim.wire.cdr_columns import ENCAPSULATION
 import numpy as np
 import pytest
 from ros_harness import diagnostic_values, new_domain, node_process, output, probe, ROOT
@@ -18,7 +18,7 @@ from visualization_msgs.msg import Marker
 
 pytestmark = pytest.mark.ros
 STABLE = ROOT / 'params' / 'stable.yaml'
-SIM = 'hyperarm_sim.sim_node'
+SIM = 'hyperarm_sim.ros.sim_node'
 
 
 def sim_diagnostics(messages: list) -> list[dict]:

@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The certificates against time simulation, and the paper's conditions as printed."""
 
-from hyperarm_control.presets import Preset
-from hyperarm_control.stability import certify, closed_loop_spectrum, desired_equilibrium
-from hyperarm_sim.stepper import ArmState
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import certify, closed_loop_spectrum, desired_equilibrium
+from hyperarm_sim.physics.stepper import ArmState
 import numpy as np
 import pytest
 

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping
 
-from hyperarm_control.desired import DesiredShape
-from hyperarm_control.output import OutputFunctional
-from hyperarm_sim.arm import ArmParams, require_finite
-from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.feedback import LinearFeedback
+from hyperarm_control.law.desired import DesiredShape
+from hyperarm_control.law.output import OutputFunctional
+from hyperarm_sim.errors import ParameterError, require_finite
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.feedback import LinearFeedback
 import numpy as np
 
 

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """What the simulator reports besides q and q_t: bending moment and the backbone curve."""
 
-from hyperarm_sim.model import ArmModel
+from hyperarm_sim.physics.model import ArmModel
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 

@@ -17,10 +17,10 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from hyperarm_control.metrics import settling_time
-from hyperarm_control.recorder_node import RECORDER_NODE
+from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.ros.recorder_node import RECORDER_NODE
 from hyperarm_sim.params import CONTROLLER_NODE, SIM_NODE
-from hyperarm_sim.ros_loop import loop_node_name
+from hyperarm_sim.ros.loop_thread import loop_node_name
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -171,17 +171,17 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
             # The recorder first, then the controller, then the simulator, each once the
             # recorder is seen to follow the one before: DDS discovery here can take up to
             # 3 s, and the simulator starts stepping as soon as its own two readers are there.
-            recorder.append(_start('hyperarm_control.recorder_node', layers, env,
+            recorder.append(_start('hyperarm_control.ros.recorder_node', layers, env,
                                    run_dir / 'recorder.log'))
             watcher.spin_until(lambda: RECORDER_NODE in watcher.node.get_node_names(),
                                STARTUP_TIMEOUT_S, recorder, 'the recorder to start')
-        procs.append(_start('hyperarm_control.controller_node', layers, env,
+        procs.append(_start('hyperarm_control.ros.controller_node', layers, env,
                             run_dir / 'controller.log'))
         if record:
             watcher.spin_until(lambda: watcher.recorder_follows(CONTROLLER_TOPICS),
                                STARTUP_TIMEOUT_S, procs + recorder,
                                'the recorder to follow the controller')
-        procs.insert(0, _start('hyperarm_sim.sim_node', layers, env, run_dir / 'sim.log'))
+        procs.insert(0, _start('hyperarm_sim.ros.sim_node', layers, env, run_dir / 'sim.log'))
 
         def answered() -> int:
             return int(seen.sim_diagnostics.get('answered_commands', 0))

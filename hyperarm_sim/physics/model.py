@@ -6,15 +6,15 @@ Method-of-lines semi-discretisation of (2.1)-(2.3).
 Second-order node-centred differences; the ghost node q_{-1} = q_1 carries q_s(0) = 0 and the
 ghost q_{N} = q_{N-2} + 2 ds tau / EI carries EI q_s(l) = tau. With trapezoid weights W the
 discrete Laplacian L is W-symmetric, so the discrete output y = w^T W q obeys the same
-second-order dynamics as the continuous one (see hyperarm_control.output).
+second-order dynamics as the continuous one (see hyperarm_control.law.output).
 
     I_rho q_tt = EI L q + c q - h(q) - b q_t + (2 / ds) e_N tau
 """
 
-from hyperarm_sim.arm import ArmParams
-from hyperarm_sim.feedback import LinearFeedback
-from hyperarm_sim.gravity import gravity_load, GRAVITY_MODELS, GravityModel
-from hyperarm_sim.grid import Grid
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.feedback import LinearFeedback
+from hyperarm_sim.physics.gravity import gravity_load, GRAVITY_MODELS, GravityModel
+from hyperarm_sim.physics.grid import Grid
 import numba
 import numpy as np
 from scipy import optimize
@@ -41,7 +41,8 @@ class ArmModel:
             raise ValueError('grid.length must equal arm.length')
         self.arm = arm
         self.grid = grid
-        self.gravity: GravityModel = GRAVITY_MODELS[arm.gravity_model](arm, grid)
+        self.gravity: GravityModel = GRAVITY_MODELS[arm.gravity_model](
+            arm.rho_g, arm.length, grid.s)
         ds = grid.spacing
         self.laplacian_coefficient = arm.bending_stiffness / ds**2
         self.inv_inertia = 1.0 / arm.inertia_density

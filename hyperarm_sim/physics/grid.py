@@ -5,8 +5,7 @@
 from dataclasses import dataclass
 from functools import cached_property
 
-from hyperarm_sim.arm import require_positive
-from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.errors import ParameterError, require_positive
 import numpy as np
 
 MIN_NODES = 5

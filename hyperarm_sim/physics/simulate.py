@@ -8,8 +8,8 @@ import sys
 import time
 from typing import Callable
 
-from hyperarm_sim.feedback import LinearFeedback
-from hyperarm_sim.stepper import ArmState, Stepper, Trajectory
+from hyperarm_sim.physics.feedback import LinearFeedback
+from hyperarm_sim.physics.stepper import ArmState, Stepper, Trajectory
 import numpy as np
 from tqdm import tqdm
 

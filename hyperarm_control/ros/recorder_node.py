@@ -9,10 +9,10 @@ and writes the serialised messages untouched (``raw=True``), stamped with their 
 source times and the publisher's sequence number. The parameters of the run's nodes are read
 once over their parameter services and stored in the bag, and /parameter_events is recorded,
 so a bag describes its own run. Chunks are flushed every ``flush_period``; SIGINT or SIGTERM
-finalise the bag. The bag format itself is :mod:`hyperarm_control.bag_writer` (ROS-free).
+finalise the bag. The bag format itself is :mod:`hyperarm_control.records.bag_writer` (ROS-free).
 
 The recorded topics are served by a loop thread of their own
-(:mod:`hyperarm_sim.ros_loop`): through the executor each message cost about 0.15 ms, and
+(:mod:`hyperarm_sim.ros.loop_thread`): through the executor each message cost about 0.15 ms, and
 a lockstep run of 2000 states/s with its commands, moments and clock outran the recorder
 by more than the simulator's 1000-state history. Discovery, parameter clients and the flush
 timer stay on the executor; a lock keeps them and the loop off the bag at the same time.
@@ -24,10 +24,10 @@ import sys
 import threading
 from typing import Any
 
-from hyperarm_control.bag_writer import BagWriteError, BagWriter
+from hyperarm_control.records.bag_writer import BagWriteError, BagWriter
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.ros_loop import LoopThread
-from hyperarm_sim.ros_support import run_node
+from hyperarm_sim.ros.loop_thread import LoopThread
+from hyperarm_sim.ros.node_support import run_node
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.duration import Duration

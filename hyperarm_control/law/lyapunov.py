@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The Lyapunov function (3.13) along a run."""
 
-from hyperarm_control.pd_law import PDLaw
-from hyperarm_control.stability import LyapunovWeights
-from hyperarm_sim.model import ArmModel
+from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_control.law.stability import LyapunovWeights
+from hyperarm_sim.physics.model import ArmModel
 import numpy as np
 
 

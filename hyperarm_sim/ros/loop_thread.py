@@ -18,7 +18,7 @@ import threading
 import time
 from typing import Callable
 
-from hyperarm_sim.ros_support import lean_publisher
+from hyperarm_sim.ros.node_support import lean_publisher
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node

@@ -7,7 +7,7 @@ Stability of the PD loop, three ways, side by side.
    free constants alpha, beta, gamma found by search, and the negative-definiteness of
    (3.17) that the proof needs.
 2. The exact conditions of the output-error dynamics. Summation by parts on the grid
-   (hyperarm_control.output) makes them exact for the simulated arm:
+   (hyperarm_control.law.output) makes them exact for the simulated arm:
        I_rho e'' + (b + k2) e' + (k1 - c + lambda EI) e = r - Delta h*,
    with r the projection of q_d's equilibrium residual.
 3. The full closed loop: the spectrum of the linearised, discretised closed-loop system at
@@ -17,8 +17,8 @@ Stability of the PD loop, three ways, side by side.
 from dataclasses import asdict, dataclass
 import math
 
-from hyperarm_control.pd_law import PDLaw
-from hyperarm_sim.model import ArmModel
+from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_sim.physics.model import ArmModel
 import numpy as np
 from scipy import optimize
 

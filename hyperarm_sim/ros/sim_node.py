@@ -4,7 +4,7 @@
 The simulator node ``hyperarm_sim``: steps the arm PDE and publishes it as sensor messages.
 
 State, applied moment, backbone, /clock and the command go through the control loop's own
-thread (:mod:`hyperarm_sim.ros_loop`) as raw CDR (:mod:`hyperarm_sim.raw_message`);
+thread (:mod:`hyperarm_sim.ros.loop_thread`) as raw CDR (:mod:`hyperarm_sim.wire.raw_message`);
 parameters, ``~/reset`` and diagnostics stay on this node's executor. Free run: the loop
 steps the physics in real time at each control period's deadline under the latest command,
 which the command handler only stores. Lockstep: the node owns /clock and takes one control
@@ -22,19 +22,19 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, WrenchStamped
-from hyperarm_sim.cdr_columns import (joint_state_layout, LayoutError, marker_points_layout,
-                                      wrench_stamped_layout)
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.grid import Grid
-from hyperarm_sim.kinematics import backbone, bending_moment
-from hyperarm_sim.loop_stats import LoopStats
-from hyperarm_sim.model import ArmModel
+from hyperarm_sim.loop.loop_stats import LoopStats
 from hyperarm_sim.params import arm_params, defaults, SIM_NODE, SimSettings
-from hyperarm_sim.raw_message import RawMessage, RawReader, read_stamp_ns
-from hyperarm_sim.ros_loop import LoopThread
-from hyperarm_sim.ros_support import (declare_schema, lean_publisher, parameter_value,
-                                      run_node, stamp_of)
-from hyperarm_sim.stepper import VerletStepper
+from hyperarm_sim.physics.grid import Grid
+from hyperarm_sim.physics.kinematics import backbone, bending_moment
+from hyperarm_sim.physics.model import ArmModel
+from hyperarm_sim.physics.stepper import VerletStepper
+from hyperarm_sim.ros.loop_thread import LoopThread
+from hyperarm_sim.ros.node_support import (declare_schema, lean_publisher, parameter_value,
+                                           run_node, stamp_of)
+from hyperarm_sim.wire.cdr_columns import (joint_state_layout, LayoutError, marker_points_layout,
+                                           wrench_stamped_layout)
+from hyperarm_sim.wire.raw_message import RawMessage, RawReader, read_stamp_ns
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node

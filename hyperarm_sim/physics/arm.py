@@ -5,26 +5,8 @@
 from dataclasses import dataclass
 import math
 
-from hyperarm_sim.errors import ParameterError
-
-
-def require_finite(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise if it is not a finite real number."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, 'must be a real number', value) from None
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise ParameterError(name, 'must be a finite real number', value)
-    return number
-
-
-def require_positive(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise if it is not finite and > 0."""
-    number = require_finite(name, value)
-    if number <= 0.0:
-        raise ParameterError(name, 'must be > 0', value)
-    return number
+from hyperarm_sim.errors import ParameterError, require_finite, require_positive
+from hyperarm_sim.physics.gravity import GRAVITY_MODELS
 
 
 @dataclass(frozen=True)
@@ -55,7 +37,6 @@ class ArmParams:
         if rho_g < 0.0:
             raise ParameterError('arm.rho_g', 'must be >= 0', self.rho_g)
         object.__setattr__(self, 'rho_g', rho_g)
-        from hyperarm_sim.gravity import GRAVITY_MODELS  # late import: gravity needs ArmParams
         if self.gravity_model not in GRAVITY_MODELS:
             known = ', '.join(sorted(GRAVITY_MODELS))
             raise ParameterError('arm.gravity_model', f'must be one of {known}',

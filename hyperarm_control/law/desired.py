@@ -4,8 +4,8 @@
 
 from dataclasses import dataclass
 
-from hyperarm_sim.arm import require_finite
-from hyperarm_sim.grid import Grid
+from hyperarm_sim.errors import require_finite
+from hyperarm_sim.physics.grid import Grid
 import numpy as np
 
 

@@ -5,12 +5,12 @@
 from pathlib import Path
 from typing import Any
 
-from hyperarm_control import figures
-from hyperarm_control.bag_reader import read_bag
-from hyperarm_control.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
-from hyperarm_sim.kinematics import backbone
+from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.records import figures
+from hyperarm_control.records.bag_reader import read_bag
+from hyperarm_control.records.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
 from hyperarm_sim.params import read_params_file, resolve_preset
+from hyperarm_sim.physics.kinematics import backbone
 import numpy as np
 
 MAX_LYAPUNOV_SAMPLES = 2000

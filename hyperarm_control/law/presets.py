@@ -6,15 +6,15 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Iterable, Mapping
 
-from hyperarm_control.desired import DesiredShape
-from hyperarm_control.output import OutputFunctional
-from hyperarm_control.pd_law import PDGains, PDLaw
-from hyperarm_sim.arm import ArmParams
-from hyperarm_sim.grid import Grid
-from hyperarm_sim.model import ArmModel
+from hyperarm_control.law.desired import DesiredShape
+from hyperarm_control.law.output import OutputFunctional
+from hyperarm_control.law.pd_law import PDGains, PDLaw
 from hyperarm_sim.params import (arm_params, coerce, defaults, parse_override, read_params_file,
                                  resolve_preset, SimSettings)
-from hyperarm_sim.stepper import ArmState, VerletStepper
+from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.grid import Grid
+from hyperarm_sim.physics.model import ArmModel
+from hyperarm_sim.physics.stepper import ArmState, VerletStepper
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 import math
 from typing import Any
 
-from hyperarm_control.bag_reader import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, MOMENT_TOPIC,
-                                         PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
-from hyperarm_control.metrics import settling_time
-from hyperarm_control.pd_law import PDLaw
-from hyperarm_control.presets import Preset
-from hyperarm_control.stability import certify
+from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import certify
+from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, MOMENT_TOPIC,
+                                                 PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.params import coerce, defaults, FIELDS
 import numpy as np
@@ -78,7 +78,7 @@ class RunRecord:
 
     @classmethod
     def from_bag(cls, bag, values: dict[str, Any] | None = None) -> 'RunRecord':
-        """Build from a :class:`hyperarm_control.bag_reader.Bag`; ``values`` override its own."""
+        """Build from a :class:`~hyperarm_control.records.bag_reader.Bag`; ``values`` win."""
         merged = run_values(bag.parameters)
         if values:
             merged.update(values)

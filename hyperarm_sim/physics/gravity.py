@@ -12,15 +12,10 @@ uncached kernel costs seconds of compilation in every process).
 
 from dataclasses import dataclass
 import math
-from typing import Callable, TYPE_CHECKING
+from typing import Callable
 
 import numba
 import numpy as np
-
-if TYPE_CHECKING:  # pragma: no cover
-    from hyperarm_sim.arm import ArmParams
-    from hyperarm_sim.grid import Grid
-
 
 NONE = 0
 SINE = 1
@@ -72,18 +67,20 @@ class GravityModel:
         return out
 
 
-def no_gravity(arm: 'ArmParams', grid: 'Grid') -> GravityModel:
+def no_gravity(rho_g: float, length: float, s: np.ndarray) -> GravityModel:
     """Build h = 0: a horizontal arm, or the paper's Section 4, which gives no rho g."""
-    return GravityModel('none', 0.0, np.zeros(grid.nodes), NONE)
+    return GravityModel('none', 0.0, np.zeros(s.size), NONE)
 
 
-def sine_gravity(arm: 'ArmParams', grid: 'Grid') -> GravityModel:
+def sine_gravity(rho_g: float, length: float, s: np.ndarray) -> GravityModel:
     """Build h = rho_g (l - s) sin q: the weight beyond s, slope measured from vertical."""
-    profile = arm.rho_g * (arm.length - grid.s)
-    return GravityModel('sine', arm.rho_g * arm.length, profile, SINE)
+    return GravityModel('sine', rho_g * length, rho_g * (length - s), SINE)
 
 
-GRAVITY_MODELS: dict[str, Callable[['ArmParams', 'Grid'], GravityModel]] = {
+GravityBuilder = Callable[[float, float, np.ndarray], GravityModel]
+"""Builds a model from rho g [N/m], the arm length l [m] and the grid's arc lengths s [m]."""
+
+GRAVITY_MODELS: dict[str, GravityBuilder] = {
     'none': no_gravity,
     'sine': sine_gravity,
 }

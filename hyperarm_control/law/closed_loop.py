@@ -4,10 +4,10 @@
 
 from dataclasses import dataclass
 
-from hyperarm_control.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.presets import Preset
-from hyperarm_control.stability import Certificate, certify
-from hyperarm_sim.simulate import simulate, SimulationResult
+from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import Certificate, certify
+from hyperarm_sim.physics.simulate import simulate, SimulationResult
 import numpy as np
 
 

@@ -5,8 +5,8 @@ The controller node ``hyperarm_controller``: the boundary PD law (3.3) over DDS.
 
 Each state message is checked, then answered at once from the ROS-free core: the command,
 stamped with the state's stamp, and the tracking vector. State, command and tracking go
-through the control loop's own thread (:mod:`hyperarm_sim.ros_loop`) as raw CDR, read and
-written in place (:mod:`hyperarm_sim.raw_message`); parameters and diagnostics stay on this
+through the control loop's own thread (:mod:`hyperarm_sim.ros.loop_thread`) as raw CDR, read and
+written in place (:mod:`hyperarm_sim.wire.raw_message`); parameters and diagnostics stay on this
 node's executor. k1, k2, tau_d and the desired shape can be changed live; a change that
 breaks the gain conditions is rejected with the condition and its margin.
 """
@@ -17,20 +17,19 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.lyapunov import lyapunov
-from hyperarm_control.output import OutputFunctional
-from hyperarm_control.pd_law import PDLaw
-from hyperarm_control.stability import Certificate, certify, live_gain_conditions
-from hyperarm_sim.cdr_columns import joint_state_layout, LayoutError, wrench_stamped_layout
+from hyperarm_control.law.lyapunov import lyapunov
+from hyperarm_control.law.output import OutputFunctional
+from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_control.law.stability import Certificate, certify, live_gain_conditions
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.grid import Grid
-from hyperarm_sim.model import ArmModel
 from hyperarm_sim.params import arm_params, CONTROLLER_NODE, defaults, FIELDS
-from hyperarm_sim.raw_message import RawMessage, RawReader, read_stamp_ns
-from hyperarm_sim.ros_loop import LoopThread
-from hyperarm_sim.ros_support import (declare_schema, lean_publisher, parameter_value,
-                                      run_node)
-from hyperarm_sim.sim_node import LOOP_QOS, TIP_FRAME
+from hyperarm_sim.physics.grid import Grid
+from hyperarm_sim.physics.model import ArmModel
+from hyperarm_sim.ros.loop_thread import LoopThread
+from hyperarm_sim.ros.node_support import declare_schema, lean_publisher, parameter_value, run_node
+from hyperarm_sim.ros.sim_node import LOOP_QOS, TIP_FRAME
+from hyperarm_sim.wire.cdr_columns import joint_state_layout, LayoutError, wrench_stamped_layout
+from hyperarm_sim.wire.raw_message import RawMessage, RawReader, read_stamp_ns
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node

@@ -19,9 +19,9 @@ import math
 from typing import Protocol
 
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.feedback import FASTMATH, feedback_moment, LinearFeedback
-from hyperarm_sim.gravity import gravity_load
-from hyperarm_sim.model import ArmModel, free_acceleration
+from hyperarm_sim.physics.feedback import FASTMATH, feedback_moment, LinearFeedback
+from hyperarm_sim.physics.gravity import gravity_load
+from hyperarm_sim.physics.model import ArmModel, free_acceleration
 import numba
 import numpy as np
 

@@ -5,9 +5,9 @@ The analysis node ``hyperarm_analysis``: a run's metrics computed online from it
 
 Run it beside a live loop, or under ``ros2 bag play`` of a recorded run: it gives the numbers
 ``hyperarm analyze`` gives for the bag, because both feed the same decoding
-(:func:`hyperarm_control.bag_reader.decode_stamped`) and the same
-:func:`hyperarm_control.run_analysis.analyse`. The 1 kHz topics are kept serialised, taken
-by a loop thread of their own (:mod:`hyperarm_sim.ros_loop`) as the recorder's are, and
+(:func:`hyperarm_control.records.bag_reader.decode_stamped`) and the same
+:func:`hyperarm_control.records.run_analysis.analyse`. The 1 kHz topics are kept serialised, taken
+by a loop thread of their own (:mod:`hyperarm_sim.ros.loop_thread`) as the recorder's are, and
 decoded column-wise when a report is asked for: on ``~/report`` (std_srvs/Trigger, the JSON
 in the response's message) and at shutdown, into ``report``.
 
@@ -21,13 +21,13 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.bag_reader import (COMMAND_TOPIC, decode_stamped, DIAGNOSTICS_TOPIC,
-                                         MOMENT_TOPIC, PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
-from hyperarm_control.run_analysis import analyse, AnalysisError, public, RunRecord
+from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, decode_stamped, DIAGNOSTICS_TOPIC,
+                                                 MOMENT_TOPIC, PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
+from hyperarm_control.records.run_analysis import analyse, AnalysisError, public, RunRecord
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.params import defaults, read_params_file, resolve_preset
-from hyperarm_sim.ros_loop import LoopThread
-from hyperarm_sim.ros_support import run_node
+from hyperarm_sim.ros.loop_thread import LoopThread
+from hyperarm_sim.ros.node_support import run_node
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

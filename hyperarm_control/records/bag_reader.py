@@ -8,7 +8,7 @@ the readable prefix of one whose recorder was killed alike. Chunks are decompres
 CRC-checked by the mcap library; their message records are walked here with ``struct``,
 because building one record object per message costs more than everything else together
 (about 15 us against 2 us, bench/bench_bag.py). The 1 kHz topics (state, command, applied
-moment) are decoded column-wise (:mod:`hyperarm_sim.cdr_columns`); the rest, and any
+moment) are decoded column-wise (:mod:`hyperarm_sim.wire.cdr_columns`); the rest, and any
 message off the common layout, with mcap-ros2-support's decoder.
 """
 
@@ -20,9 +20,9 @@ from pathlib import Path
 import struct
 from typing import Any, Callable
 
-from hyperarm_control.bag_writer import PARAMETERS_PREFIX
-from hyperarm_sim.cdr_columns import (gather_rows, joint_state_layout, LayoutError,
-                                      StampedLayout, wrench_stamped_layout)
+from hyperarm_control.records.bag_writer import PARAMETERS_PREFIX
+from hyperarm_sim.wire.cdr_columns import (gather_rows, joint_state_layout, LayoutError,
+                                           StampedLayout, wrench_stamped_layout)
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode

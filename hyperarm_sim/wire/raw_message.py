@@ -8,13 +8,13 @@ whose 101 joint names never change, a WrenchStamped. Converting such a message b
 Python objects and CDR costs rclpy more than the physics step and the PD law together, so
 the loop keeps one serialised message and rewrites only its stamp and numbers
 (:class:`RawMessage`), and reads a received one through numpy views at the offsets its
-layout gives (:class:`RawReader`). Both work on layouts from :mod:`hyperarm_sim.cdr_columns`
+layout gives (:class:`RawReader`). Both work on layouts from :mod:`hyperarm_sim.wire.cdr_columns`
 and import no ROS.
 """
 
 from typing import Callable
 
-from hyperarm_sim.cdr_columns import StampedLayout
+from hyperarm_sim.wire.cdr_columns import StampedLayout
 import numpy as np
 
 STAMP = slice(4, 12)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from functools import cached_property
 import math
 
-from hyperarm_sim.grid import Grid
+from hyperarm_sim.physics.grid import Grid
 import numpy as np
 
 
