@@ -4,8 +4,10 @@
 Every hyperarm parameter: name, params-file section, type, default, limits and meaning.
 
 A preset is a ROS 2 params file: the arm constants sit in the ``/**:`` section that every
-node reads, the simulator's and controller's own settings in ``hyperarm_sim:`` and
-``hyperarm_controller:``. Nested keys are ROS's dotted parameter names (``arm.length``).
+node reads, the simulator's and controller's own settings in ``/**/hyperarm_sim:`` and
+``/**/hyperarm_controller:``, which match those nodes in any namespace (a plain
+``hyperarm_sim:`` matches only ``/hyperarm_sim``, and is read too). Nested keys are ROS's
+dotted parameter names (``arm.length``).
 The CLI, the nodes and the bag analysis all read parameters through this one schema.
 """
 
@@ -16,6 +18,7 @@ import sys
 from typing import Any, Iterable, Mapping
 
 from hyperarm_sim.errors import ParameterError, require_finite, require_positive
+from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.stepper import ArmState
@@ -23,8 +26,19 @@ import numpy as np
 import yaml
 
 SHARED = '/**'
-SIM_NODE = 'hyperarm_sim'
-CONTROLLER_NODE = 'hyperarm_controller'
+
+
+def node_section(key: str) -> str:
+    """Name the node a section key addresses: 'hyperarm_sim' for '/**/hyperarm_sim'."""
+    for prefix in ('/**/', '/'):
+        if key.startswith(prefix) and key != SHARED:
+            return key[len(prefix):]
+    return key
+
+
+def section_key(node: str) -> str:
+    """Return the section key that addresses ``node`` in every namespace, as presets do."""
+    return node if node == SHARED else f'/**/{node}'
 
 
 @dataclass(frozen=True)
@@ -75,6 +89,9 @@ SCHEMA: tuple[Field, ...] = (
     Field((SIM_NODE,), 'wait_for_subscribers', int, 0,
           'hold the initial state, unpublished, until /hyperarm/state has this many '
           'subscribers (the controller, a recorder); lockstep waits for at least one'),
+    Field((SIM_NODE,), 'wait_for_all_readers', bool, False,
+          'hold the initial state, unpublished, until every topic the simulator publishes '
+          'has a reader (a recorder), so that a bag begins with the first state'),
     Field((SIM_NODE,), 'start_on_answer', bool, False,
           'free run: once the subscribers are there, offer the initial state every 10 ms '
           'until a command answers it, and start the clock only then'),
@@ -168,7 +185,8 @@ def read_params_file(path: Path) -> dict[str, Any]:
         raise ParameterError(str(path), 'must be a ROS params file (a mapping of node sections)')
     values: dict[str, Any] = {}
     seen: dict[str, set[str]] = {}
-    for section, body in document.items():
+    for key, body in document.items():
+        section = node_section(str(key))
         if section not in (SHARED, SIM_NODE, CONTROLLER_NODE):
             continue  # other nodes' sections are theirs
         params = body.get('ros__parameters') if isinstance(body, Mapping) else None

@@ -14,7 +14,7 @@
       gravity_model: none
     grid:
       nodes: 101
-hyperarm_sim:
+/**/hyperarm_sim:
   ros__parameters:
     dt: 0.001              # CFL limit at 101 nodes: 0.01 / sqrt(1.5) = 8.2 ms
     control_period: 0.001  # 1 kHz
@@ -24,7 +24,7 @@ hyperarm_sim:
     safe_moment: -3.8      # held when commands go stale: tau_d
     tau_limit: .inf        # the moment the simulator applies is clipped to this
     command_timeout: 0.1
-hyperarm_controller:
+/**/hyperarm_controller:
   ros__parameters:
     k1: 18.0
     k2: 2.0

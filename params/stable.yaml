@@ -24,7 +24,7 @@
       gravity_model: none
     grid:
       nodes: 101
-hyperarm_sim:
+/**/hyperarm_sim:
   ros__parameters:
     dt: 0.001
     control_period: 0.001
@@ -34,7 +34,7 @@ hyperarm_sim:
     safe_moment: -3.8      # held when commands go stale: tau_d
     tau_limit: .inf        # the moment the simulator applies is clipped to this
     command_timeout: 0.1
-hyperarm_controller:
+/**/hyperarm_controller:
   ros__parameters:
     k1: 18.0
     k2: 2.0

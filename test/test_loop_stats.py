@@ -4,7 +4,8 @@
 
 import math
 
-from hyperarm_sim.loop.loop_stats import ANSWER_WINDOW, BIN_NS, BINS, LoopStats
+from hyperarm_sim.loop.loop_stats import (ANSWER_WINDOW, BIN_NS, BINS, LoopStats,
+                                          lost_between_answers)
 import numpy as np
 
 
@@ -33,26 +34,45 @@ def test_latencies_beyond_the_histogram_report_the_maximum():
     assert stats.percentiles_ms(50) == [(beyond + 9) * 1e-6]
 
 
-def test_unanswered_states_are_lost_once_the_window_passes_and_late_answers_counted():
+def test_unanswered_states_are_lost_when_a_later_one_is_answered_and_late_answers_counted():
     stats = LoopStats()
     assert all(math.isnan(v) for v in stats.percentiles_ms(50, 99))
     stats.published(0, 0)
     stats.answered(0, 300_000)
     for k in range(1, ANSWER_WINDOW + 11):
-        stats.published(k, k)  # never answered
-    assert stats.lost == 10
+        stats.published(k, k)  # not answered
+    assert stats.lost == 0  # the controller may have stopped: nothing later was answered
+    stats.published(100, 100)
+    stats.answered(100, 400_000)
+    assert stats.lost == ANSWER_WINDOW + 10
     assert not stats.answered(1, 10**9)  # its state was already counted lost
-    assert stats.late == 1 and stats.answered_count == 1
+    assert stats.late == 1 and stats.answered_count == 2
 
 
-def test_a_state_left_unanswered_among_answered_ones_is_lost_once_the_window_passes():
+def test_states_before_the_loop_closes_are_not_lost():
     stats = LoopStats()
-    stats.published(0, 0)
-    stats.answered(0, 300_000)
-    stats.published(1, 1)  # never answered, while every later state is
-    for k in range(2, ANSWER_WINDOW + 1):
+    for k in range(18):  # discovery: the controller does not see these yet
         stats.published(k, k)
-        stats.answered(k, k + 300_000)
-    assert stats.lost == 0  # 49 states later: still in the window
-    stats.published(ANSWER_WINDOW + 1, 0)
-    assert stats.lost == 1
+    stats.published(18, 18)
+    stats.answered(18, 300)
+    stats.published(19, 19)
+    stats.answered(19, 400)
+    assert stats.lost == 0 and stats.answered_count == 2
+
+
+def test_the_live_books_and_the_recorded_run_count_the_same_lost_commands():
+    rng = np.random.default_rng(7)
+    for trial in range(30):
+        answered = rng.random(3000) < rng.choice([0.5, 0.95, 0.999])
+        answered[:rng.integers(0, 40)] = False  # a start before the loop closes
+        if trial % 3 == 0:
+            answered[-rng.integers(1, 200):] = False  # a controller that stopped
+        stats = LoopStats()
+        for k, yes in enumerate(answered):
+            stats.published(k, k)
+            if yes:
+                stats.answered(k, k + 1)
+        assert stats.lost == lost_between_answers(answered), trial
+        assert stats.answered_count == answered.sum()
+    assert lost_between_answers(np.zeros(5, bool)) == 0
+    assert lost_between_answers(np.array([0, 1, 0, 0, 1, 0], bool)) == 2

@@ -1,6 +1,14 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""Loop timing bookkeeping: which published states were answered, how fast, how many not."""
+"""
+Loop timing bookkeeping: which published states were answered, how fast, how many not.
+
+The one definition of a lost command, used live (:class:`LoopStats`) and on a recorded run
+(:func:`lost_between_answers`): a state is lost when no command answers it although a state
+published before it and one published after it are answered. Before the first answer the
+loop is not yet closed (discovery), and after the last one it has been stopped: neither
+counts.
+"""
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -8,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 ANSWER_WINDOW = 50
-"""A state still unanswered this many states later counts as a lost command."""
+"""Unanswered states kept pending at most; older ones wait for a later answer in a count."""
 
 BIN_NS = 1_000
 """Latency histogram resolution: percentiles are exact to half of this [ns]."""
@@ -28,12 +36,16 @@ class LoopStats:
 
     lost: int = 0
     late: int = 0
-    """Answers that arrived after their state was already counted lost."""
+    """Answers that arrived after a later state's answer, or for a state no longer pending."""
     answered_count: int = 0
     """How many states got their command."""
     _histogram: np.ndarray = field(default_factory=lambda: np.zeros(BINS, dtype=np.int64))
     _max_ns: int = 0
     _published: int = 0
+    _first_answered: int | None = None
+    """Publication index of the first answered state: the loop closed there."""
+    _unresolved: int = 0
+    """Unanswered states pushed out of the window since the last answer: lost at the next."""
     _pending: OrderedDict = field(default_factory=OrderedDict)
     """Stamp -> (monotonic send time, publication index) of the unanswered states, oldest first."""
 
@@ -42,13 +54,10 @@ class LoopStats:
         self._published += 1
         self._pending[stamp_ns] = (when_ns, self._published)
         self._pending.move_to_end(stamp_ns)  # a state sent again is as young as its last send
-        while True:
-            _, (_, index) = next(iter(self._pending.items()))
-            if index > self._published - ANSWER_WINDOW:
-                return
-            self._pending.popitem(last=False)
-            if self.answered_count:  # before the first answer nobody is listening yet
-                self.lost += 1
+        if len(self._pending) > ANSWER_WINDOW:
+            _, (_, index) = self._pending.popitem(last=False)
+            if self._first_answered is not None and index > self._first_answered:
+                self._unresolved += 1
 
     def answered(self, stamp_ns: int, when_ns: int) -> bool:
         """Note a command answering ``stamp_ns``; False if no such state is pending."""
@@ -56,7 +65,20 @@ class LoopStats:
         if pending is None:
             self.late += 1
             return False
-        latency = max(0, when_ns - pending[0])
+        sent_ns, index = pending
+        skipped = 0
+        while self._pending:  # the states sent before this one get no answer any more
+            _, (_, earlier) = next(iter(self._pending.items()))
+            if earlier > index:
+                break
+            self._pending.popitem(last=False)
+            skipped += 1
+        if self._first_answered is None:
+            self._first_answered = index  # what went before was sent before the loop closed
+        else:
+            self.lost += skipped + self._unresolved
+        self._unresolved = 0
+        latency = max(0, when_ns - sent_ns)
         self._histogram[min(latency // BIN_NS, BINS - 1)] += 1
         self._max_ns = max(self._max_ns, latency)
         self.answered_count += 1
@@ -84,3 +106,9 @@ class LoopStats:
     def max_ms(self) -> float:
         """Largest latency [ms]."""
         return self._max_ns * 1e-6 if self.answered_count else float('nan')
+
+
+def lost_between_answers(answered: np.ndarray) -> int:
+    """Count the states of a run, in publication order, lost by :class:`LoopStats`'s rule."""
+    rows = np.flatnonzero(np.asarray(answered, dtype=bool))
+    return int(rows[-1] - rows[0] + 1 - rows.size) if rows.size else 0

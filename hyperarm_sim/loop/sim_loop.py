@@ -1,0 +1,403 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The simulator's loop without ROS: when to step, under which moment, and what to publish.
+
+Free run steps the arm at each control period's deadline under the latest command, or the
+safe moment once commands go stale (the watchdog). Lockstep steps exactly one control period
+when the command answering the awaited state arrives, and sends a state left unanswered for
+command_timeout again. Time comes in as arguments (monotonic [ns]); the free-run stamp comes
+from an injected clock; output goes to a :class:`SimOutputs` that the node implements. A test
+drives the loop on a fake clock exactly as the node's loop thread does: ask
+:meth:`SimLoop.next_deadline_ns`, call :meth:`SimLoop.on_deadline` once it has passed, and
+hand commands to :meth:`SimLoop.on_command` in between.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+from typing import Any, Callable, Mapping, Protocol
+
+from hyperarm_sim.errors import ParameterError, require_finite
+from hyperarm_sim.loop.loop_stats import LoopStats
+from hyperarm_sim.params import SimSettings
+from hyperarm_sim.physics.stepper import ArmState, VerletStepper
+
+MAX_CATCH_UP_S = 1.0
+"""Free run steps at most this much simulated time in one deadline; more is dropped."""
+
+START_POLL_NS = 10_000_000
+"""How often the loop looks for its readers before the run starts [ns]."""
+
+DROP_LOG_NS = 1_000_000_000
+"""At most one warning about dropped commands per this much time [ns]: a bad controller
+can send a thousand a second."""
+
+NS_PER_S = 1_000_000_000
+
+
+class SimOutputs(Protocol):
+    """What the loop needs from the node: its writers, their readers, and a log."""
+
+    def publish_state(self, stamp_ns: int, state: ArmState, applied: float) -> None:
+        """Send ``state`` (valid during the call only) and the moment applied to it [N m]."""
+
+    def publish_backbone(self, stamp_ns: int, state: ArmState) -> None:
+        """Send the backbone of ``state`` (valid during the call only)."""
+
+    def state_readers(self) -> int:
+        """Count the subscriptions matched to the state writer."""
+
+    def every_output_read(self) -> bool:
+        """Whether every writer of the simulator has at least one matched subscription."""
+
+    def command_writers(self) -> int:
+        """Count the publishers matched to the command subscription."""
+
+    def log(self, level: str, text: str) -> None:
+        """Log ``text`` at ``level``: 'info', 'warn' or 'error'."""
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the loop runs; the live ones change through :class:`SimLoop`'s setters."""
+
+    period_ns: int
+    """Control period [ns]: one tick of the stepper, one state in lockstep."""
+    lockstep: bool = False
+    tau_limit: float = math.inf
+    """Actuator limit |tau| [N m], applied to every moment, the safe one included."""
+    safe_moment: float = 0.0
+    """Tip moment held while commands are stale [N m] (live)."""
+    command_timeout: float = 0.1
+    """Age [s] beyond which a command is stale; lockstep re-sends after it (live)."""
+    stop_after: float = 0.0
+    """Simulated time [s] at which stepping stops; 0 runs forever (live)."""
+    wait_for_subscribers: int = 0
+    """State readers needed before the first state goes out."""
+    wait_for_all_readers: bool = False
+    """Hold the start until every output has a reader: a recorder records from the start."""
+    start_on_answer: bool = False
+    """Free run: offer the initial state until a command answers it, then start the clock."""
+    backbone_every: int = 1
+    """Ticks between backbones."""
+
+    def __post_init__(self) -> None:
+        for name in ('period_ns', 'wait_for_subscribers', 'backbone_every'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(name, 'must be an integer', value)
+        if self.period_ns <= 0:
+            raise ParameterError('control_period', 'must be > 0', self.period_ns * 1e-9)
+        if self.wait_for_subscribers < 0:
+            raise ParameterError('wait_for_subscribers', 'must be >= 0',
+                                 self.wait_for_subscribers)
+        if self.backbone_every < 1:
+            raise ParameterError('backbone_period', 'must be at least one control period',
+                                 self.backbone_every)
+        if not self.tau_limit > 0.0:  # NaN fails too
+            raise ParameterError('tau_limit', 'must be > 0 (.inf for none)', self.tau_limit)
+        require_finite('safe_moment', self.safe_moment)
+        if not require_finite('command_timeout', self.command_timeout) > 0.0:
+            raise ParameterError('command_timeout', 'must be > 0', self.command_timeout)
+        if not require_finite('stop_after', self.stop_after) >= 0.0:
+            raise ParameterError('stop_after', 'must be >= 0', self.stop_after)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'LoopSettings':
+        """Build from schema values (:mod:`hyperarm_sim.params`)."""
+        period = values['control_period']
+        return cls(period_ns=round(period * 1e9), lockstep=values['lockstep'],
+                   tau_limit=values['tau_limit'], safe_moment=values['safe_moment'],
+                   command_timeout=values['command_timeout'], stop_after=values['stop_after'],
+                   wait_for_subscribers=values['wait_for_subscribers'],
+                   wait_for_all_readers=values['wait_for_all_readers'],
+                   start_on_answer=values['start_on_answer'],
+                   backbone_every=max(1, round(values['backbone_period'] / period)))
+
+    @property
+    def readers_needed(self) -> int:
+        """State readers to wait for: lockstep needs one, or it would step for nobody."""
+        return max(self.wait_for_subscribers, int(self.lockstep))
+
+    @property
+    def timeout_ns(self) -> int:
+        """command_timeout [ns]."""
+        return round(self.command_timeout * NS_PER_S)
+
+
+@dataclass
+class RunBooks:
+    """Everything a reset starts afresh: the arm state, the commands and the counts."""
+
+    state: ArmState
+    start_ns: int
+    """Monotonic time of tick 0; free run moves it forward to drop what it cannot catch up."""
+    applied: float
+    """Moment applied during the last tick (the safe one before any) [N m]."""
+    poll_ns: int
+    """When to look for readers next, before the start."""
+    stats: LoopStats = field(default_factory=LoopStats)
+    ticks: int = 0
+    next_backbone_tick: int = 0
+    command: float | None = None
+    """Latest good command, after the limit [N m]."""
+    command_ns: int = 0
+    awaited_ns: int | None = None
+    """Stamp of the last state sent: the one lockstep waits for."""
+    last_publish_ns: int = 0
+    started: bool = False
+    diverged: bool = False
+    finished_ns: int | None = None
+    watchdog_active: bool = False
+    watchdog_events: int = 0
+    overruns: int = 0
+    dropped: int = 0
+    clamped: int = 0
+    retries: int = 0
+    drop_log_ns: int | None = None
+
+    @property
+    def finished(self) -> bool:
+        """Whether stop_after was reached."""
+        return self.finished_ns is not None
+
+
+class SimLoop:
+    """
+    Free run and lockstep over one stepper, its watchdog, and the books the node reports.
+
+    Not thread-safe: the node calls every method under one lock (its loop thread, its reset
+    service and its diagnostics timer all reach in).
+    """
+
+    books: RunBooks
+    """The current run: read it, never write it (a reset replaces it whole)."""
+
+    def __init__(self, stepper: VerletStepper, sim: SimSettings, settings: LoopSettings,
+                 outputs: SimOutputs, stamp_clock: Callable[[], int], now_ns: int) -> None:
+        if round(sim.control_period * 1e9) != settings.period_ns:
+            raise ParameterError('control_period', 'differs between the stepping and the '
+                                 f'loop settings ({settings.period_ns} ns)',
+                                 sim.control_period)
+        self.stepper = stepper
+        self.steps_per_tick = sim.steps_per_tick
+        self.settings = settings
+        self.outputs = outputs
+        self.stamp_clock = stamp_clock
+        """The free-run state stamp [ns]: the node's clock."""
+        self._initial = sim.initial_state(stepper.model.grid)
+        # The first call compiles the kernel or loads it from numba's cache, 0.1 s or more:
+        # in the loop's first period that stalled the loop past command_timeout.
+        stepper.hold(self._initial.copy(), 1, self.steps_per_tick, 0.0)
+        self.reset(now_ns)
+
+    # --- control -------------------------------------------------------------------------
+    def reset(self, now_ns: int) -> None:
+        """Restart at t = 0 from the initial state, with fresh books, waiting for readers."""
+        self.books = RunBooks(self._initial.copy(), start_ns=now_ns,
+                              applied=self._limit(self.settings.safe_moment), poll_ns=now_ns)
+
+    def set_safe_moment(self, value: float) -> None:
+        """Change the moment held while commands are stale [N m]."""
+        self.settings = replace(self.settings, safe_moment=value)
+
+    def set_command_timeout(self, value: float) -> None:
+        """Change the command timeout [s]; the node asks for the next deadline again."""
+        self.settings = replace(self.settings, command_timeout=value)
+
+    def set_stop_after(self, value: float) -> None:
+        """Change the simulated time at which stepping stops [s]; 0 runs forever."""
+        self.settings = replace(self.settings, stop_after=value)
+
+    @property
+    def stamp_ns(self) -> int:
+        """Stamp of the current state: sim time in lockstep, the injected clock in free run."""
+        if self.settings.lockstep:
+            return self.books.ticks * self.settings.period_ns
+        return self.stamp_clock()
+
+    # --- inputs --------------------------------------------------------------------------
+    def on_command(self, tau: float | None, answered_stamp_ns: int, now_ns: int) -> None:
+        """
+        Take a command received at ``now_ns`` that answers the state ``answered_stamp_ns``.
+
+        None is a message that could not be decoded. It and a non-finite moment are dropped
+        and counted; the last good command stays.
+        """
+        run = self.books
+        if tau is None or not math.isfinite(tau):
+            run.dropped += 1
+            if run.drop_log_ns is None or now_ns - run.drop_log_ns >= DROP_LOG_NS:
+                run.drop_log_ns = now_ns
+                what = 'an undecodable' if tau is None else 'a non-finite'
+                self.outputs.log('warn', f'dropped {what} tendon moment command '
+                                 f'({run.dropped} so far); the last good one stays')
+            return
+        limited = self._limit(tau)
+        if limited != tau:
+            run.clamped += 1
+        answered = run.stats.answered(answered_stamp_ns, now_ns)
+        run.command, run.command_ns = limited, now_ns
+        if not run.started:
+            if answered and self.settings.start_on_answer and not self.settings.lockstep:
+                self._start(now_ns)  # its reader now knows the writer: nothing is lost
+        elif self.settings.lockstep and answered_stamp_ns == run.awaited_ns \
+                and not (run.diverged or run.finished):
+            self._advance(1, limited, now_ns)
+            if not run.diverged:
+                self._publish(now_ns)
+
+    # --- deadlines -----------------------------------------------------------------------
+    def next_deadline_ns(self, now_ns: int) -> int | None:
+        """Monotonic time [ns] at which :meth:`on_deadline` is due; None waits for a reset."""
+        run = self.books
+        if run.diverged or run.finished:
+            return None
+        if not run.started:
+            return run.poll_ns
+        if self.settings.lockstep:  # the time to send the unanswered state again
+            return run.last_publish_ns + self.settings.timeout_ns
+        return run.start_ns + (run.ticks + 1) * self.settings.period_ns
+
+    def on_deadline(self, now_ns: int) -> None:
+        """Start once the readers are there; then step (free run) or re-send (lockstep)."""
+        run = self.books
+        if run.diverged or run.finished:
+            return
+        if not run.started:
+            run.poll_ns = now_ns + START_POLL_NS
+            if not self._connected():
+                return
+            if self.settings.lockstep:
+                self._start(now_ns)
+                self._publish(now_ns)
+                return
+            if self.settings.start_on_answer:
+                # The writer sees a reader before the reader knows the writer, and a best
+                # effort state sent in between is lost: offer the initial state until a
+                # command answers it (on_command then starts the clock).
+                self._publish(now_ns)
+                return
+            self._start(now_ns)
+        if self.settings.lockstep:
+            if now_ns - run.last_publish_ns >= self.settings.timeout_ns:
+                run.retries += 1
+                self._publish(now_ns)
+            return
+        self._step_free_run(now_ns)
+
+    def _connected(self) -> bool:
+        if self.outputs.state_readers() < self.settings.readers_needed:
+            return False
+        if self.settings.wait_for_all_readers and not self.outputs.every_output_read():
+            return False
+        return not self.settings.lockstep or self.outputs.command_writers() >= 1
+
+    def _start(self, now_ns: int) -> None:
+        self.books.started, self.books.start_ns = True, now_ns
+
+    def _step_free_run(self, now_ns: int) -> None:
+        run, period = self.books, self.settings.period_ns
+        due = (now_ns - run.start_ns) // period - run.ticks
+        if due <= 0:
+            return
+        run.overruns += due - 1
+        most = max(1, round(MAX_CATCH_UP_S * NS_PER_S / period))
+        if due > most:
+            run.start_ns += (due - most) * period  # drop what cannot be caught up
+            due = most
+        if self.settings.stop_after > 0.0:
+            left = round((self.settings.stop_after - run.state.t) * NS_PER_S / period)
+            due = min(due, max(1, left))
+        self._advance(due, self._moment(now_ns), now_ns)
+        if not run.diverged:
+            self._publish(now_ns)
+
+    def _moment(self, now_ns: int) -> float:
+        """Apply the watchdog: the latest command while fresh, else the safe moment."""
+        run = self.books
+        stale = run.command is None or now_ns - run.command_ns > self.settings.timeout_ns
+        if stale != run.watchdog_active:
+            run.watchdog_active = stale
+            if stale and run.command is not None:  # commands came, then stopped
+                run.watchdog_events += 1
+                self.outputs.log('warn', f'no fresh command for '
+                                 f'{self.settings.command_timeout:g} s: holding the safe '
+                                 f'moment {self._limit(self.settings.safe_moment):g} N m')
+        return self._limit(self.settings.safe_moment) if stale else run.command
+
+    def _limit(self, tau: float) -> float:
+        """Clip to the actuator limit: every moment the arm gets passes here, and only here."""
+        limit = self.settings.tau_limit
+        return max(-limit, min(limit, tau))
+
+    def _advance(self, ticks: int, tau: float, now_ns: int) -> None:
+        run = self.books
+        step = self.stepper.hold(run.state, ticks, self.steps_per_tick, tau)
+        run.ticks += step.ticks
+        run.applied = tau
+        if step.diverged:
+            run.diverged = True
+            self.outputs.log('error', f'the arm diverged at t = {run.state.t:.4g} s: stepping '
+                             'stopped, call ~/reset to restart')
+        stop = self.settings.stop_after
+        if stop > 0.0 and run.state.t >= stop - 1e-12:
+            run.finished_ns = now_ns
+            self.outputs.log('info', f'finished at t = {run.state.t:.6g} s after {run.ticks} '
+                             f'control periods in {self._wall_s(now_ns):.3f} s wall')
+
+    def _publish(self, now_ns: int) -> None:
+        run = self.books
+        stamp = self.stamp_ns
+        run.awaited_ns, run.last_publish_ns = stamp, now_ns
+        run.stats.published(stamp, now_ns)
+        self.outputs.publish_state(stamp, run.state, run.applied)
+        if run.ticks >= run.next_backbone_tick:
+            every = self.settings.backbone_every
+            run.next_backbone_tick = (run.ticks // every + 1) * every
+            self.outputs.publish_backbone(stamp, run.state)
+
+    # --- report --------------------------------------------------------------------------
+    def _wall_s(self, now_ns: int) -> float:
+        """Wall time since the loop started stepping (lockstep: since it connected)."""
+        run = self.books
+        end = now_ns if run.finished_ns is None else run.finished_ns
+        return (end - run.start_ns) * 1e-9
+
+    def diagnostics(self, now_ns: int) -> tuple[str, str, dict[str, str]]:
+        """Level ('OK', 'WARN' or 'ERROR'), message and key values of the loop's status."""
+        run, settings, stats = self.books, self.settings, self.books.stats
+        t = run.state.t
+        if run.diverged:
+            level, message = 'ERROR', f'diverged at t = {t:.4g} s; stepping stopped (call ' \
+                '~/reset)'
+        elif run.finished:  # nothing is applied any more: the watchdog no longer matters
+            level, message = 'OK', f'finished at t = {t:.6g} s'
+        elif run.watchdog_active and not settings.lockstep:
+            level, message = 'WARN', f'watchdog: commands stale, holding safe moment ' \
+                f'{self._limit(settings.safe_moment):g} N m'
+        else:
+            level, message = 'OK', 'running'
+        p50, p99 = stats.percentiles_ms(50, 99)
+        values = {
+            'mode': 'lockstep' if settings.lockstep else 'free_run',
+            'sim_time_s': f'{t:.9g}',
+            'ticks': str(run.ticks),
+            'cfl_number': f'{self.stepper.cfl_number:.4f}',
+            'applied_moment': f'{run.applied:.9g}',
+            'watchdog_active': str(run.watchdog_active).lower(),
+            'watchdog_events': str(run.watchdog_events),
+            'step_overruns': str(run.overruns),
+            'dropped_commands': str(run.dropped),
+            'clamped_commands': str(run.clamped),
+            'answered_commands': str(stats.answered_count),
+            'lost_commands': str(stats.lost),
+            'late_commands': str(stats.late),
+            'lockstep_retries': str(run.retries),
+            'latency_p50_ms': f'{p50:.4f}',
+            'latency_p99_ms': f'{p99:.4f}',
+            'latency_max_ms': f'{stats.max_ms():.4f}',
+            'diverged': str(run.diverged).lower(),
+            'wall_s': f'{self._wall_s(now_ns):.6g}',
+        }
+        return level, message, values
