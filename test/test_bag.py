@@ -4,20 +4,29 @@
 
 import json
 from pathlib import Path
+import random
 import shutil
 import subprocess
 import sys
 
 from geometry_msgs.msg import WrenchStamped
-from hyperarm_control.records.bag_reader import read_bag
-from hyperarm_control.records.bag_writer import BagWriter, recover_bag
+from hyperarm_control.records.bag_reader import BagReadError, file_records, MAGIC, read_bag
+from hyperarm_control.records.bag_writer import (BagWriter, message_definition, qos_yaml,
+                                                 recover_bag)
 from hyperarm_sim.params import read_params_file, resolve_preset
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import (AttachmentIndex, ChunkIndex, Message, MessageIndex, MetadataIndex,
+                          SummaryOffset)
+from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+import yaml
 
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
 NODES = 11
@@ -71,6 +80,172 @@ def write_run(directory: Path, ticks: int, close: bool = True, flush_at: int | N
     if close:
         bag.close()
     return bag
+
+
+def mcap_file(directory: Path) -> Path:
+    return next(Path(directory).glob('*.mcap'))
+
+
+def in_file_order(directory: Path) -> list:
+    """Return the messages in file order, as ``mcap doctor --strict-message-order`` reads them."""
+    with mcap_file(directory).open('rb') as stream:
+        return [m for _, _, m in make_reader(stream).iter_messages(log_time_order=False)]
+
+
+def assert_ordered(directory: Path) -> list:
+    """Assert log times never go back in the file and chunks do not overlap; return chunks."""
+    log_times = [m.log_time for m in in_file_order(directory)]
+    assert all(np.diff(log_times) >= 0), 'a message written before an older one'
+    with mcap_file(directory).open('rb') as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.message_start_time)
+    for before, after in zip(chunks, chunks[1:]):
+        assert after.message_start_time >= before.message_end_time, 'chunks overlap'
+    return chunks
+
+
+def rosbags_count(directory: Path) -> int:
+    with AnyReader([Path(directory)]) as reader:
+        return sum(1 for _ in reader.messages())
+
+
+def prefix_messages(directory: Path) -> list[Message]:
+    """Return the messages a streaming reader gets from a bag cut short, up to the cut."""
+    messages = []
+    with mcap_file(directory).open('rb') as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Message):
+                    messages.append(record)
+        except McapError:
+            pass
+    return messages
+
+
+MIXED = (('/hyperarm/state', 'sensor_msgs/msg/JointState'),
+         ('/hyperarm/tendon_moment_cmd', 'geometry_msgs/msg/WrenchStamped'),
+         ('/hyperarm/tendon_moment', 'geometry_msgs/msg/WrenchStamped'),
+         ('/notes', 'std_msgs/msg/String'))
+
+
+def mixed_bag(directory: Path, **kwargs) -> BagWriter:
+    bag = BagWriter(directory, **kwargs)
+    for name, msg_type in MIXED:
+        bag.add_topic(name, msg_type, QOS)
+    return bag
+
+
+def mixed_messages(ticks: int, jitter_ns: int, seed: int = 1) -> list[tuple[str, bytes, int]]:
+    """
+    Make a 1 kHz run on every MIXED topic, in the order a recorder draining them hands it over.
+
+    Each message is handed over up to ``jitter_ns`` after its log time (when its subscription
+    received it), in the order of those hand-over times.
+    """
+    rng = random.Random(seed)
+    made = []
+    for k in range(ticks):
+        now = T0 + k * 1_000_000
+        made += [('/hyperarm/state', state(k, nodes=3), now),
+                 ('/hyperarm/tendon_moment_cmd', command(k), now + 300_000),
+                 ('/hyperarm/tendon_moment', command(k), now + 400_000)]
+        if k % 10 == 0:
+            made.append(('/notes', serialize_message(String(data=f'tick {k}')), now + 1))
+    return sorted(made, key=lambda m: m[2] + rng.randrange(jitter_ns))
+
+
+def test_messages_handed_over_out_of_order_are_written_in_order(tmp_path):
+    handed = mixed_messages(2000, jitter_ns=8_000_000)
+    log_times = [m[2] for m in handed]
+    assert any(np.diff(log_times) < 0), 'the run must come out of order'
+    bag = mixed_bag(tmp_path / 'run', chunk_size=4096)
+    for k, (topic, data, log_ns) in enumerate(handed):
+        bag.write(topic, data, log_ns, log_ns + 7, k)
+    bag.close()
+    assert bag.late_messages == 0
+    chunks = assert_ordered(tmp_path / 'run')
+    assert len(chunks) > 20
+    written = in_file_order(tmp_path / 'run')
+    assert [m.log_time for m in written] == sorted(log_times)
+    assert all(m.publish_time == m.log_time + 7 for m in written)
+    assert rosbags_count(tmp_path / 'run') == len(handed)
+    info = yaml.safe_load((tmp_path / 'run' / 'metadata.yaml').read_text())
+    info = info['rosbag2_bagfile_information']
+    assert info['message_count'] == len(handed)
+    assert info['starting_time']['nanoseconds_since_epoch'] == min(log_times)
+    assert info['duration']['nanoseconds'] == max(log_times) - min(log_times)
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in info['topics_with_message_count']} == \
+        {'/hyperarm/state': 2000, '/hyperarm/tendon_moment_cmd': 2000,
+         '/hyperarm/tendon_moment': 2000, '/notes': 200}
+
+
+def test_a_message_later_than_the_window_is_written_at_the_last_time_and_counted(tmp_path):
+    bag = mixed_bag(tmp_path / 'run', reorder_window_ns=10_000_000)
+    late = [T0 + 5_000_000, T0 + 150_000_000]
+    for k in range(100):
+        bag.write('/hyperarm/state', state(k, nodes=3), T0 + k * 1_000_000)
+    bag.write('/notes', serialize_message(String(data='late')), late[0], late[0], 1)
+    for k in range(100, 200):
+        bag.write('/hyperarm/state', state(k, nodes=3), T0 + k * 1_000_000)
+    bag.flush()  # writes every state, so nothing older can be put in its place after it
+    bag.write('/notes', serialize_message(String(data='after the flush')), late[1], late[1], 2)
+    bag.close()
+    assert bag.late_messages == 2
+    assert_ordered(tmp_path / 'run')
+    written = in_file_order(tmp_path / 'run')
+    assert len(written) == 202 == rosbags_count(tmp_path / 'run')
+    notes = [at for at, m in enumerate(written) if m.channel_id != written[0].channel_id]
+    assert [written[at].publish_time for at in notes] == late  # the true times are kept
+    for at in notes:
+        assert written[at].log_time == written[at - 1].log_time > written[at].publish_time
+    assert notes[-1] == len(written) - 1
+    info = yaml.safe_load((tmp_path / 'run' / 'metadata.yaml').read_text())
+    assert info['rosbag2_bagfile_information']['message_count'] == 202
+
+
+def test_flush_writes_out_the_reorder_buffer(tmp_path):
+    handed = mixed_messages(500, jitter_ns=3_000_000)
+    bag = mixed_bag(tmp_path / 'run')
+    for topic, data, log_ns in handed[:1000]:
+        bag.write(topic, data, log_ns)
+    bag.flush()
+    cut = tmp_path / 'cut'
+    shutil.copytree(tmp_path / 'run', cut)  # what a kill -9 leaves just after the flush
+    for topic, data, log_ns in handed[1000:]:
+        bag.write(topic, data, log_ns)
+    bag.close()
+    before = sorted(m[2] for m in handed[:1000])
+    assert [m.log_time for m in prefix_messages(cut)] == before
+    assert 'message_count: 1000' in (cut / 'metadata.yaml').read_text()
+    result = recover_bag(cut)
+    assert result.messages == 1000 and result.error
+    assert [m.log_time for m in in_file_order(cut)] == before
+    assert_ordered(cut)
+    assert rosbags_count(tmp_path / 'run') == len(handed)
+    assert_ordered(tmp_path / 'run')
+
+
+def test_recovery_puts_a_bag_from_an_older_writer_in_order(tmp_path):
+    """A cut bag another writer wrote out of order, by more than the window, comes out sorted."""
+    (tmp_path / 'old').mkdir()
+    with (tmp_path / 'old' / 'old_0.mcap').open('wb') as stream:
+        writer = Writer(stream, chunk_size=512)
+        writer.start(profile='ros2')
+        schema = writer.register_schema('std_msgs/msg/String', 'ros2msg',
+                                        message_definition('std_msgs/msg/String').encode())
+        channel = writer.register_channel('/notes', 'cdr', schema,
+                                          {'offered_qos_profiles': qos_yaml(QOS)})
+        times = [T0 + 1_000_000 * k for k in random.Random(2).sample(range(300), 300)]
+        for k, log_ns in enumerate(times):
+            writer.add_message(channel, log_ns, serialize_message(String(data=str(k))),
+                               log_ns, k)
+        writer.flush()  # and no summary: the writer was killed
+    result = recover_bag(tmp_path / 'old')
+    assert result.messages == 300 and result.error
+    assert [m.log_time for m in in_file_order(tmp_path / 'old')] == sorted(times)
+    assert_ordered(tmp_path / 'old')
+    assert rosbags_count(tmp_path / 'old') == 300
 
 
 def test_a_bag_reads_back_the_same_with_rosbags(tmp_path):
@@ -141,6 +316,39 @@ def test_a_cut_bag_reads_its_flushed_part_and_recovers(tmp_path):
         assert sum(c.msgcount for c in reader.connections) == 1200
     assert not read_bag(cut).truncated
     assert recover_bag(cut).error == ''  # complete now: left alone
+
+
+def test_the_reader_gets_every_record_but_the_indexes_as_mcap_reads_them(tmp_path):
+    write_run(tmp_path / 'run', 1500, flush_at=700)
+    with mcap_file(tmp_path / 'run').open('rb') as stream:
+        everything = list(StreamReader(stream, emit_chunks=True).records)
+    with mcap_file(tmp_path / 'run').open('rb') as stream:
+        assert stream.read(len(MAGIC)) == MAGIC
+        ours = list(file_records(stream, mcap_file(tmp_path / 'run').stat().st_size))
+        assert stream.read() == b''
+    indexes = (AttachmentIndex, ChunkIndex, MessageIndex, MetadataIndex, SummaryOffset)
+    assert ours == [r for r in everything if not isinstance(r, indexes)]
+    assert len(ours) > 10 and len(everything) > len(ours)
+
+
+def test_a_bag_cut_anywhere_reads_a_prefix_or_says_why(tmp_path):
+    write_run(tmp_path / 'run', 300, flush_at=150)
+    data = mcap_file(tmp_path / 'run').read_bytes()
+    cut = tmp_path / 'cut' / 'cut_0.mcap'
+    cut.parent.mkdir()
+    counts = []
+    for at in sorted({*range(0, len(data), len(data) // 50), *range(len(data) - 300, len(data))}):
+        cut.write_bytes(data[:at])
+        try:
+            bag = read_bag(cut)
+        except BagReadError:
+            counts.append(0)
+            continue
+        assert bag.truncated
+        counts.append(bag.message_count)
+    assert counts == sorted(counts) and counts[-1] == 600
+    assert recover_bag(cut.parent).messages == 600  # cut inside the summary
+    assert rosbags_count(cut.parent) == 600
 
 
 def analyze(*args: str) -> subprocess.CompletedProcess:

@@ -4,7 +4,8 @@
 Read a recorded run back from its MCAP file(s), with the mcap libraries only.
 
 One sequential pass with :class:`mcap.stream_reader.StreamReader` reads a complete bag and
-the readable prefix of one whose recorder was killed alike. Chunks are decompressed and
+the readable prefix of one whose recorder was killed alike; the index records, which such a
+pass never uses, are passed over by their length. Chunks are decompressed and
 CRC-checked by the mcap library; their message records are walked here with ``struct``,
 because building one record object per message costs more than everything else together
 (about 15 us against 2 us, bench/bench_bag.py). The 1 kHz topics (state, command, applied
@@ -16,28 +17,33 @@ from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from io import BytesIO
+import os
 from pathlib import Path
 import struct
-from typing import Any, Callable
+from typing import Any, BinaryIO, Callable, Iterator
 
-from hyperarm_control.records.bag_writer import PARAMETERS_PREFIX
+from hyperarm_control.records.bag_writer import PARAMETERS_PREFIX, READ_ERRORS
+from hyperarm_sim.interface import (COMMAND, DIAGNOSTICS, join_namespace, PARAMETER_EVENTS, STATE,
+                                    TENDON_MOMENT)
 from hyperarm_sim.wire.cdr_columns import (gather_rows, joint_state_layout, LayoutError,
                                            StampedLayout, wrench_stamped_layout)
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 import numba
 import numpy as np
 import yaml
 
-STATE_TOPIC = '/hyperarm/state'
-COMMAND_TOPIC = '/hyperarm/tendon_moment_cmd'
-MOMENT_TOPIC = '/hyperarm/tendon_moment'
-DIAGNOSTICS_TOPIC = '/diagnostics'
-PARAMETER_EVENTS_TOPIC = '/parameter_events'
+STATE_TOPIC = join_namespace('/', STATE)
+COMMAND_TOPIC = join_namespace('/', COMMAND)
+MOMENT_TOPIC = join_namespace('/', TENDON_MOMENT)
+DIAGNOSTICS_TOPIC = join_namespace('/', DIAGNOSTICS)
+PARAMETER_EVENTS_TOPIC = PARAMETER_EVENTS
+"""The topics the analysis reads, keyed by their names in the root namespace: a bag of an
+arm under ``/arm2`` has ``/arm2/hyperarm/state``, read as ``/hyperarm/state``."""
 
 
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
@@ -90,6 +96,8 @@ class Bag:
     truncated: str = ''
     """Why reading stopped early ('' for a complete bag)."""
     message_count: int = 0
+    namespace: str = '/'
+    """The arm's namespace, found from its topics' names."""
 
     def stamped(self, topic: str) -> StampedSeries | None:
         """Return a stamped topic's series, or None if the bag has none of it."""
@@ -304,7 +312,8 @@ def _listed_counts(path: Path) -> dict[str, int]:
 
 def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],
                fields: dict[str, set[str]]) -> None:
-    if file.stat().st_size == 0:
+    size = file.stat().st_size
+    if size == 0:
         raise BagReadError(f'{file}: empty file, not an MCAP bag')
     reader = _FileReader(bag, wanted, expected, fields)
     pending: deque[Future] = deque()
@@ -314,12 +323,11 @@ def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],
             reader.chunk(pending.popleft().result())
 
     with file.open('rb') as stream, ThreadPoolExecutor(INFLATE_THREADS) as pool:
-        if stream.read(8) != b'\x89MCAP0\r\n':
+        if stream.read(len(MAGIC)) != MAGIC:
             raise BagReadError(f'{file}: not an MCAP file (no MCAP magic at its start)')
-        stream.seek(0)
         try:
             try:
-                for record in _Records(stream, emit_chunks=True).records:
+                for record in file_records(stream, size):
                     if isinstance(record, Chunk):
                         pending.append(pool.submit(inflate, record))
                         take(INFLATE_AHEAD)
@@ -331,7 +339,7 @@ def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],
                     reader.record(record)
             finally:
                 take(0)  # what was read before a damaged record still counts
-        except (McapError, ValueError, EOFError) as err:
+        except READ_ERRORS as err:
             for future in pending:
                 future.cancel()
             if bag.message_count == 0 and not reader.channels:
@@ -354,13 +362,39 @@ def inflate(chunk: Chunk) -> np.ndarray:
     return np.frombuffer(stream.read(size), dtype=np.uint8)
 
 
-class _Records(StreamReader):
-    """mcap's StreamReader, passing over message indexes, which a sequential read never uses."""
+MAGIC = b'\x89MCAP0\r\n'
+PASSED_OVER = frozenset({Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX,
+                         Opcode.METADATA_INDEX, Opcode.SUMMARY_OFFSET})
+"""Index records: only a reader that seeks uses them. mcap parses a message index entry by
+entry, one per message of its chunk, which would cost about a third of a read."""
 
-    def _read_record(self, opcode: int, length: int):
-        if opcode == Opcode.MESSAGE_INDEX:
-            return None  # the caller skips the record's bytes
-        return super()._read_record(opcode, length)
+
+def file_records(stream: BinaryIO, size: int) -> Iterator[McapRecord]:
+    """
+    Yield an MCAP file's records after its magic, up to its footer, except ``PASSED_OVER``.
+
+    Each record is read by a :class:`~mcap.stream_reader.StreamReader` made at its start;
+    only the opcode and length in front of it are looked at here. ``size`` (the file's) bounds
+    a record's length, so a damaged one fails at once. mcap's errors (EndOfFile for a file
+    that ends early) pass through.
+    """
+    while True:
+        head = stream.read(9)
+        if len(head) < 9:
+            raise EndOfFile()
+        opcode, length = struct.unpack('<BQ', head)
+        if opcode in PASSED_OVER:
+            stream.seek(length, os.SEEK_CUR)
+            continue
+        stream.seek(-len(head), os.SEEK_CUR)
+        record = next(StreamReader(stream, skip_magic=True, emit_chunks=True,
+                                   record_size_limit=size).records)
+        yield record
+        if isinstance(record, Footer):
+            end = stream.read(len(MAGIC))
+            if end != MAGIC:
+                raise InvalidMagic(end)
+            return
 
 
 _MESSAGE_HEAD = 22
@@ -410,6 +444,9 @@ class _FileReader:
         self.channels: dict[int, Channel] = {}
         self.decoders: dict[int, Callable[[bytes], Any]] = {}
         self.collectors: dict[int, _Columns] = {}
+        self.keys: dict[int, str] = {}
+        """Channel id -> the root-namespace name it is analysed under."""
+        self.namespaced = False
         self.factory = DecoderFactory()
 
     def chunk(self, buf: np.ndarray) -> None:
@@ -449,7 +486,7 @@ class _FileReader:
                 collector.add(buf, starts[mine], ends[mine], log_ns[mine], publish_ns[mine],
                               decode)
             elif decode is not None:
-                events = self.bag.events.setdefault(channel.topic, [])
+                events = self.bag.events.setdefault(self.keys[int(channel_id)], [])
                 for start, end, log in zip(starts[mine], ends[mine], log_ns[mine]):
                     events.append((int(log), decode(buf[start:end].tobytes())))
 
@@ -476,19 +513,33 @@ class _FileReader:
         msg_type = schema.name if schema is not None else ''
         qos = _load_yaml(channel.metadata.get('offered_qos_profiles', '') or '[]') or []
         self.bag.topics.setdefault(channel.topic, TopicInfo(channel.topic, msg_type, qos))
-        wanted = channel.topic in self.wanted
-        if not wanted or schema is None or not (channel.topic in STAMPED_TOPICS
-                                                or channel.topic in EVENT_TOPICS):
+        key = self.contract_key(channel.topic)
+        if key is None or key not in self.wanted or schema is None:
             return
         decoder = self.factory.decoder_for(channel.message_encoding, schema)
         if decoder is None:
             return
+        self.keys[channel.id] = key
         self.decoders[channel.id] = decoder
-        if channel.topic in STAMPED_TOPICS:
-            self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[channel.topic],
+        if key in STAMPED_TOPICS:
+            self.collectors[channel.id] = _Columns(*STAMPED_TOPICS[key],
                                                    self.expected.get(channel.topic, 0),
-                                                   self.fields.get(channel.topic))
+                                                   self.fields.get(key))
+
+    def contract_key(self, topic: str) -> str | None:
+        """Return the root-namespace name of an analysed topic; None for any other."""
+        if topic == PARAMETER_EVENTS_TOPIC:
+            return topic
+        for key in (*STAMPED_TOPICS, DIAGNOSTICS_TOPIC):
+            if topic == key or topic.endswith(key):
+                namespace = topic[:len(topic) - len(key)] or '/'
+                if namespace != self.bag.namespace and self.namespaced:
+                    raise BagReadError(f'{self.bag.path}: holds more than one arm '
+                                       f'({self.bag.namespace} and {namespace})')
+                self.bag.namespace, self.namespaced = namespace, True
+                return key
+        return None
 
     def finish(self) -> None:
         for channel_id, collector in self.collectors.items():
-            self.bag.series[self.channels[channel_id].topic] = collector.series()
+            self.bag.series[self.keys[channel_id]] = collector.series()

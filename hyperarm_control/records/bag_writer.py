@@ -10,14 +10,24 @@ metadata ``offered_qos_profiles`` (YAML, as rosbag2 9 writes it) and ``topic_typ
 zstd chunks; a summary with statistics; and the ``rosbag2`` metadata record holding the
 serialised ``metadata.yaml``. ROS-free: messages arrive here already serialised.
 
-:meth:`BagWriter.flush` closes the open chunk and rewrites ``metadata.yaml``, so a process
-killed without warning leaves a readable prefix and a metadata file that describes it;
-:func:`recover_bag` turns such a prefix into a complete bag again.
+Messages are written in log-time order, as rosbag2 writes them and as streaming readers
+expect, so chunks do not overlap in time either. A recorder draining several subscriptions
+in turn hands them over a few milliseconds out of order; :class:`BagWriter` holds them in a
+reorder buffer for ``reorder_window_ns`` of log time before writing them. One that comes
+later still is written at once with its log time raised to the last one written (its
+publish time keeps the true time) and counted in :attr:`BagWriter.late_messages`.
+
+:meth:`BagWriter.flush` writes out the reorder buffer, closes the open chunk and rewrites
+``metadata.yaml``, so a process killed without warning leaves a readable prefix and a
+metadata file that describes it; :func:`recover_bag` turns such a prefix into a complete bag
+again.
 """
 
 from dataclasses import dataclass, field
+import heapq
 import os
 from pathlib import Path
+import struct
 from typing import Any, Iterable
 
 from mcap.exceptions import McapError
@@ -35,6 +45,9 @@ ROS_DISTRO = 'jazzy'
 LIBRARY = 'hyperarm_recorder 0.1.0'
 PARAMETERS_PREFIX = 'hyperarm/parameters:'
 """Name prefix of the MCAP metadata records holding a node's parameters, then its name."""
+READ_ERRORS = (McapError, ValueError, EOFError, struct.error)
+"""What mcap raises on a damaged or cut MCAP file; a record cut short inside its fields gets
+as far as ``struct``, which refuses the bytes that are there."""
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -95,11 +108,18 @@ class BagWriter:
     One bag directory being written; ``close`` finalises it.
 
     ``directory`` may exist (a run directory with logs in it) but must not hold a bag yet.
+    A message is written once its log time is more than ``reorder_window_ns`` older than
+    the newest one given. ``flush`` and ``close`` write out every message given before, so
+    one still on its way at a flush and older than what it wrote comes late.
     """
 
     directory: Path
     chunk_size: int = 1 << 20
+    reorder_window_ns: int = 50_000_000
     topics: dict[str, _Topic] = field(default_factory=dict, init=False)
+    late_messages: int = field(default=0, init=False)
+    """Messages that came after a later one was written, so were written with a later log
+    time than their own (publish time unchanged)."""
 
     def __post_init__(self) -> None:
         self.directory = Path(self.directory)
@@ -115,6 +135,12 @@ class BagWriter:
                               compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
+        # (log time, arrival, channel id, publish time, sequence, data): the arrival number
+        # keeps messages of equal log time in the order they came, and, being unique, keeps
+        # the heap from ever comparing what follows it
+        self._pending: list[tuple[int, int, int, int, int, bytes]] = []
+        self._arrivals = 0
+        self._newest_ns: int | None = None
         self.start_ns: int | None = None
         self.end_ns = 0
         self.closed = False
@@ -122,7 +148,7 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
-        """Messages written so far, over all topics."""
+        """Messages given so far, over all topics (those still in the reorder buffer too)."""
         return sum(t.count for t in self.topics.values())
 
     def add_topic(self, name: str, msg_type: str, qos: list[dict],
@@ -144,15 +170,37 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int | None = None,
               sequence: int = 0) -> None:
-        """Append one serialised message of a registered topic."""
+        """Add one serialised message of a registered topic; it is written in log-time order."""
         entry = self.topics[topic]
-        self._writer.add_message(entry.channel_id, log_time=log_ns, data=data,
-                                 publish_time=log_ns if publish_ns is None else publish_ns,
-                                 sequence=sequence & 0xFFFFFFFF)
         entry.count += 1
-        if self.start_ns is None or log_ns < self.start_ns:
+        publish_ns = log_ns if publish_ns is None else publish_ns
+        sequence &= 0xFFFFFFFF
+        if self.start_ns is not None and log_ns < self.end_ns:
+            # too late to be put in its place: written now, at the latest time written
+            self.late_messages += 1
+            self._add(self.end_ns, entry.channel_id, publish_ns, sequence, data)
+            return
+        heapq.heappush(self._pending, (log_ns, self._arrivals, entry.channel_id, publish_ns,
+                                       sequence, data))
+        self._arrivals += 1
+        if self._newest_ns is None or log_ns > self._newest_ns:
+            self._newest_ns = log_ns
+        self._write_pending(self._newest_ns - self.reorder_window_ns)
+
+    def _write_pending(self, before_ns: int | None = None) -> None:
+        """Write the buffered messages older than ``before_ns`` (all of them if None)."""
+        pending = self._pending
+        while pending and (before_ns is None or pending[0][0] < before_ns):
+            log_ns, _, channel_id, publish_ns, sequence, data = heapq.heappop(pending)
+            self._add(log_ns, channel_id, publish_ns, sequence, data)
+
+    def _add(self, log_ns: int, channel_id: int, publish_ns: int, sequence: int,
+             data: bytes) -> None:
+        self._writer.add_message(channel_id, log_time=log_ns, data=data,
+                                 publish_time=publish_ns, sequence=sequence)
+        if self.start_ns is None:
             self.start_ns = log_ns
-        self.end_ns = max(self.end_ns, log_ns)
+        self.end_ns = log_ns
 
     def add_parameters(self, node: str, values: dict[str, Any]) -> None:
         """Store a node's parameters, each value as YAML text, in an MCAP metadata record."""
@@ -164,7 +212,8 @@ class BagWriter:
         self._writer.add_metadata(name, data)
 
     def flush(self) -> None:
-        """Close the open chunk, push it to the disk and rewrite metadata.yaml."""
+        """Write out the reorder buffer and the open chunk, fsync, and rewrite metadata.yaml."""
+        self._write_pending()
         self._writer.flush()
         os.fsync(self._stream.fileno())
         self._write_metadata_file()
@@ -174,6 +223,7 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
+        self._write_pending()
         self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(
             self.metadata()['rosbag2_bagfile_information'])})
         self._writer.finish()
@@ -181,7 +231,7 @@ class BagWriter:
         self._write_metadata_file()
 
     def metadata(self) -> dict:
-        """Return the rosbag2 metadata.yaml content for what has been written."""
+        """Return the rosbag2 metadata.yaml content (after ``flush``: of what was written)."""
         return bag_metadata(self.path.name, self.topics.values(), self.start_ns or 0,
                             self.end_ns)
 
@@ -251,7 +301,7 @@ def recover_bag(directory: Path) -> Recovery:
     writer = BagWriter(directory)
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
     channels: dict[int, str] = {}
-    messages = 0
+    messages: list[Message] = []
     for record in records:
         if isinstance(record, Channel):
             qos = yaml.safe_load(record.metadata.get('offered_qos_profiles', '[]')) or []
@@ -259,13 +309,15 @@ def recover_bag(directory: Path) -> Recovery:
                              record.metadata.get('topic_type_hash'))
             channels[record.id] = record.topic
         elif isinstance(record, Message) and record.channel_id in channels:
-            writer.write(channels[record.channel_id], record.data, record.log_time,
-                         record.publish_time, record.sequence)
-            messages += 1
+            messages.append(record)
         elif isinstance(record, Metadata) and record.name != 'rosbag2':
             writer.add_metadata(record.name, record.metadata)
+    # sorted in full: a bag from an older writer may be out of order by more than the window
+    for message in sorted(messages, key=lambda m: m.log_time):
+        writer.write(channels[message.channel_id], message.data, message.log_time,
+                     message.publish_time, message.sequence)
     writer.close()
-    return Recovery(messages, len(channels), backup, error)
+    return Recovery(len(messages), len(channels), backup, error)
 
 
 def _readable_records(path: Path) -> tuple[list, str]:
@@ -275,6 +327,6 @@ def _readable_records(path: Path) -> tuple[list, str]:
         try:
             for record in StreamReader(stream, validate_crcs=True).records:
                 records.append(record)
-        except (McapError, ValueError, EOFError) as err:
+        except READ_ERRORS as err:
             return records, f'{type(err).__name__} {err}'.strip()
     return records, ''

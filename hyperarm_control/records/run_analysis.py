@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Any
 
+from hyperarm_control.law.controller_step import gravity_ratio
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
@@ -22,6 +23,8 @@ from hyperarm_control.law.stability import certify
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, MOMENT_TOPIC,
                                                  PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.interface import is_status, SIM_LOOP_STATUS
+from hyperarm_sim.loop.loop_stats import lost_between_answers
 from hyperarm_sim.params import coerce, defaults, FIELDS
 import numpy as np
 
@@ -73,7 +76,7 @@ class RunRecord:
     changes: list[tuple[int, str, str, Any]] = field(default_factory=list)
     """(log time [ns], node, name, value) of every parameter change seen."""
     sim_loop: dict[str, str] = field(default_factory=dict)
-    """The simulator's last 'hyperarm_sim: loop' diagnostic values."""
+    """The simulator's last loop status values ('hyperarm_sim: loop')."""
     rejected_states: int = 0
 
     @classmethod
@@ -89,11 +92,17 @@ class RunRecord:
         if not merged:
             raise AnalysisError(f'{bag.path}: the bag stores no parameters of the run; give '
                                 'them with --params')
-        return cls.from_topics(merged, bag.series, bag.events)
+        return cls.from_topics(merged, bag.series, bag.events, bag.namespace)
 
     @classmethod
-    def from_topics(cls, merged: dict[str, Any], series: dict, events: dict) -> 'RunRecord':
-        """Build from decoded stamped series and (receive time, message) event lists."""
+    def from_topics(cls, merged: dict[str, Any], series: dict, events: dict,
+                    namespace: str = '/') -> 'RunRecord':
+        """
+        Build from decoded stamped series and (receive time, message) event lists.
+
+        /parameter_events is global: only the changes of nodes in the arm's ``namespace``
+        count, so a second arm on the domain does not leak into this one's analysis.
+        """
         states = series.get(STATE_TOPIC)
         if states is None or not len(states):
             raise AnalysisError(f'no {STATE_TOPIC} messages yet')
@@ -109,7 +118,8 @@ class RunRecord:
             record.moment_stamp_ns = moments.stamp_ns
             record.moment_tau = moments.fields['torque_z']
         for log_ns, event in events.get(PARAMETER_EVENTS_TOPIC, []):
-            record.changes += parameter_event_changes(log_ns, event)
+            if (event.node.rpartition('/')[0] or '/') == namespace:
+                record.changes += parameter_event_changes(log_ns, event)
         for _, diag in events.get(DIAGNOSTICS_TOPIC, []):
             record.sim_loop.update(sim_loop_values(diag))
         return record
@@ -144,7 +154,7 @@ def parameter_event_changes(log_ns: int, event) -> list[tuple[int, str, str, Any
 def sim_loop_values(diag) -> dict[str, str]:
     """Return the key/values of the simulator's loop status in a DiagnosticArray, if any."""
     for status in diag.status:
-        if status.name == 'hyperarm_sim: loop':
+        if is_status(status.name, SIM_LOOP_STATUS):
             return {kv.key: kv.value for kv in status.values}
     return {}
 
@@ -262,8 +272,8 @@ def _loop_figures(record: RunRecord, stamps: np.ndarray, sent_ns: np.ndarray
     A command carries the stamp of the state it answers; the latency is from the simulator
     sending the state to the controller sending its answer (both source times, one host
     clock). Receive times at the recorder would not do: it may get the answer before the
-    state. A state is lost if no command answers it although a later state is answered:
-    after the last answer the loop may simply have been stopped.
+    state. Lost commands are counted by the loop's own rule
+    (:func:`~hyperarm_sim.loop.loop_stats.lost_between_answers`).
     """
     if not record.command_stamp_ns.size:
         return np.zeros(0), 0, 0
@@ -276,20 +286,15 @@ def _loop_figures(record: RunRecord, stamps: np.ndarray, sent_ns: np.ndarray
     if not answered_rows.size:
         return np.zeros(0), int(stamps.size), 0
     latency = np.array([first_answer[stamps[i]] - sent_ns[i] for i in answered_rows]) * 1e-6
-    last = answered_rows[-1]
-    lost = int(last + 1 - answered_rows.size)
-    return latency, lost, int(answered_rows.size)
+    answered = np.zeros(stamps.size, dtype=bool)
+    answered[answered_rows] = True
+    return latency, lost_between_answers(answered), int(answered_rows.size)
 
 
 def _gravity_ratio(preset: Preset, q: np.ndarray, most: int = 2000) -> float:
     """Return the largest ||h(q)|| / ||q|| over (up to ``most`` of) the states."""
-    grid, gravity = preset.grid, preset.model.gravity
-    best = 0.0
-    for row in q[np.unique(np.linspace(0, len(q) - 1, min(len(q), most)).astype(int))]:
-        size = float(grid.norm(row))
-        if size > 0.0:
-            best = max(best, float(grid.norm(gravity.load(row))) / size)
-    return best
+    rows = np.unique(np.linspace(0, len(q) - 1, min(len(q), most)).astype(int))
+    return max((gravity_ratio(preset.model, q[i]) for i in rows), default=0.0)
 
 
 def public(metrics: dict[str, Any]) -> dict[str, Any]:
