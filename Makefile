@@ -28,10 +28,14 @@ test: $(STAMP)
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
 
+# Each benchmark prints its JSON; docs/PERFORMANCE.md is written from it, with date and machine.
 bench: $(STAMP)
-	$(PY) bench/bench_offline.py
-	$(PY) bench/bench_loop.py
-	$(PY) bench/bench_bag.py
+	@mkdir -p build/bench
+	$(PY) bench/bench_offline.py --json > build/bench/offline.json
+	$(PY) bench/bench_loop.py --json > build/bench/loop.json
+	$(PY) bench/bench_bag.py --json > build/bench/bag.json
+	$(PY) bench/performance_report.py build/bench/offline.json build/bench/loop.json \
+	  build/bench/bag.json --out docs/PERFORMANCE.md
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

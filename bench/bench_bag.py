@@ -16,11 +16,9 @@ state messages per second of wall time.
 """
 
 import argparse
-from datetime import date
 import json
 import os
 from pathlib import Path
-import platform
 import random
 import shutil
 import sys
@@ -32,13 +30,15 @@ from hyperarm_control.records.analyze import analyze_bag
 from hyperarm_control.records.bag_reader import read_bag, STATE_TOPIC
 from hyperarm_control.records.run_analysis import ANALYSED_FIELDS
 from hyperarm_control.ros.demo import DemoError, run_loop
+from hyperarm_sim.interface import (BACKBONE, COMMAND, join_namespace, STATE, TENDON_MOMENT,
+                                    TRACKING)
+from machine import machine
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
-SINGLE_WRITER_TOPICS = ('/hyperarm/state', '/hyperarm/tendon_moment',
-                        '/hyperarm/tendon_moment_cmd', '/hyperarm/tracking',
-                        '/hyperarm/backbone')
+SINGLE_WRITER_TOPICS = tuple(join_namespace('/', t) for t in (STATE, TENDON_MOMENT, COMMAND,
+                                                              TRACKING, BACKBONE))
 
 
 def dropped_by_sequence(mcap: Path) -> dict[str, dict[str, int]]:
@@ -110,8 +110,7 @@ def main() -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     read_rate = states / min(times)
     report = {
-        'date': date.today().isoformat(), 'machine': platform.processor() or 'unknown',
-        'cores': os.cpu_count(), 'preset': args.preset, 'duration_s': args.duration,
+        **machine(), 'preset': args.preset, 'duration_s': args.duration,
         'recorder': {'topics': drops, 'dropped': sum(d['dropped'] for d in drops.values()),
                      'bag_mb': mcap.stat().st_size / 1e6 if mcap.exists() else None,
                      'loop_latency_p99_ms': float(seen.sim_diagnostics['latency_p99_ms']),

@@ -13,7 +13,6 @@ reference at rtol 1e-12 (continuous-time feedback), is no larger than the Verlet
 """
 
 import argparse
-from datetime import date
 import json
 import platform
 import statistics
@@ -21,19 +20,9 @@ import time
 
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
+from machine import machine
 import numpy as np
 from scipy.integrate import solve_ivp
-
-
-def cpu_model() -> str:
-    try:
-        with open('/proc/cpuinfo') as info:
-            for line in info:
-                if line.startswith('model name'):
-                    return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or 'unknown'
 
 
 def real_time_factor(preset: Preset, duration: float, repeats: int) -> dict:
@@ -99,8 +88,8 @@ def main() -> None:
     args = parser.parse_args()
     preset = Preset.load(args.preset)
     report = {
-        'date': date.today().isoformat(), 'machine': cpu_model(), 'python':
-        platform.python_version(), 'preset': args.preset, 'nodes': preset.grid.nodes,
+        **machine(), 'python': platform.python_version(), 'preset': args.preset,
+        'nodes': preset.grid.nodes,
         'dt': preset.sim.dt, 'control_period': preset.sim.control_period,
         'offline': real_time_factor(preset, args.duration, args.repeats),
         'versus_rk45': rk45_ratio(preset, args.rk45_duration),

@@ -21,9 +21,9 @@ import threading
 import time
 
 from geometry_msgs.msg import WrenchStamped
+from hyperarm_sim.interface import LOOP_QOS
 from hyperarm_sim.loop.loop_stats import LoopStats
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.sim_node import LOOP_QOS
 from hyperarm_sim.wire.cdr_columns import joint_state_layout, wrench_stamped_layout
 from hyperarm_sim.wire.raw_message import RawMessage, read_stamp_ns
 import numpy as np

@@ -98,8 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--duration', type=_duration, default=10.0, metavar='T',
                       help='run time [s]: wall time in free run, simulated in lockstep '
                       '(default: 10)')
-    demo.add_argument('--lockstep', action='store_true',
-                      help='deterministic: the simulator waits for each command')
+    mode = demo.add_mutually_exclusive_group()
+    mode.add_argument('--lockstep', dest='free_run', action='store_false',
+                      help='deterministic: the simulator waits for each command (default)')
+    mode.add_argument('--free-run', dest='free_run', action='store_true',
+                      help='real time at 1 kHz: the simulator steps on its clock under the '
+                      'latest command, and a late command is lost')
+    demo.set_defaults(free_run=False)
     demo.add_argument('--offline', action='store_true',
                       help='no ROS: the offline closed loop, as `hyperarm simulate`')
     demo.add_argument('--out', type=Path, metavar='DIR',
@@ -215,7 +220,7 @@ def _demo(args) -> int:
     preset = Preset.load(args.preset)
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
     try:
-        summary = run_demo(Path(preset.source), args.duration, args.lockstep, args.out,
+        summary = run_demo(Path(preset.source), args.duration, not args.free_run, args.out,
                            record=not args.no_record)
     except DemoError as err:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)

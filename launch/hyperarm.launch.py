@@ -6,6 +6,10 @@ Start the simulator and the controller on one params file, and optionally the re
     ros2 launch hyperarm hyperarm.launch.py
     ros2 launch hyperarm hyperarm.launch.py params_file:=/path/to/preset.yaml lockstep:=true
     ros2 launch hyperarm hyperarm.launch.py record:=true bag:=runs/my_run
+    ros2 launch hyperarm hyperarm.launch.py namespace:=arm2   # a second arm beside the first
+
+Every topic name is relative: under ``namespace:=arm2`` the state is /arm2/hyperarm/state,
+and the presets' ``/**/hyperarm_sim`` sections still match the namespaced nodes.
 """
 
 import os
@@ -24,11 +28,15 @@ def generate_launch_description() -> LaunchDescription:
     share = get_package_share_directory('hyperarm')
     params = LaunchConfiguration('params_file')
     lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
+    namespace = LaunchConfiguration('namespace')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(share, 'params', 'stable.yaml'),
             description='ROS params file with the /**, hyperarm_sim and hyperarm_controller '
                         'sections (default: the certified-stable preset)'),
+        DeclareLaunchArgument(
+            'namespace', default_value='',
+            description='namespace of the arm: every topic and service moves into it'),
         DeclareLaunchArgument(
             'lockstep', default_value='false',
             description='true: the simulator owns /clock and waits for every command'),
@@ -39,10 +47,13 @@ def generate_launch_description() -> LaunchDescription:
             'bag', default_value='hyperarm_bag',
             description='bag directory for the recorder (it must not hold a bag yet)'),
         Node(package='hyperarm', executable='recorder_node', name='hyperarm_recorder',
+             namespace=namespace,
              parameters=[params, {'output': LaunchConfiguration('bag')}], output='screen',
              condition=IfCondition(LaunchConfiguration('record'))),
         Node(package='hyperarm', executable='sim_node', name='hyperarm_sim',
+             namespace=namespace,
              parameters=[params, {'lockstep': lockstep}], output='screen'),
         Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',
+             namespace=namespace,
              parameters=[params], output='screen'),
     ])

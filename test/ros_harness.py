@@ -18,6 +18,9 @@ import tempfile
 import time
 from typing import Callable, Iterator
 
+from hyperarm_sim.interface import ANALYSIS_NODE, CONTROLLER_NODE, QosSpec, RECORDER_NODE, SIM_NODE
+from hyperarm_sim.params import section_key
+from hyperarm_sim.ros.node_support import qos_profile
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -43,10 +46,10 @@ def new_domain() -> int:
     return next(_DOMAINS) % 100 + 1
 
 
-NODE_SECTIONS = {'hyperarm_sim.ros.sim_node': 'hyperarm_sim',
-                 'hyperarm_control.ros.controller_node': 'hyperarm_controller',
-                 'hyperarm_control.ros.recorder_node': 'hyperarm_recorder',
-                 'hyperarm_control.ros.analysis_node': 'hyperarm_analysis'}
+NODE_SECTIONS = {'hyperarm_sim.ros.sim_node': section_key(SIM_NODE),
+                 'hyperarm_control.ros.controller_node': section_key(CONTROLLER_NODE),
+                 'hyperarm_control.ros.recorder_node': section_key(RECORDER_NODE),
+                 'hyperarm_control.ros.analysis_node': section_key(ANALYSIS_NODE)}
 
 
 def overlay_file(section: str, overrides: dict) -> Path:
@@ -65,16 +68,23 @@ def overlay_file(section: str, overrides: dict) -> Path:
 
 
 @contextmanager
-def node_process(domain: int, module: str, params: str | Path, **overrides
-                 ) -> Iterator[subprocess.Popen]:
-    """Run ``python -m module`` as a ROS node with a params file and node-level overrides."""
+def node_process(domain: int, module: str, params: str | Path, *, ros_args: tuple = (),
+                 process_group: int | None = None, **overrides) -> Iterator[subprocess.Popen]:
+    """
+    Run ``python -m module`` as a ROS node with a params file and node-level overrides.
+
+    ``ros_args`` go after them (``-r __node:=NAME``, as launch passes ``name=``); with
+    ``process_group`` 0 the node leads a new process group, as a terminal's foreground job
+    does, and with a pid it joins that one's group.
+    """
     args = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)]
     overlay = overlay_file(NODE_SECTIONS[module], overrides) if overrides else None
     if overlay:
         args += ['--params-file', str(overlay)]
+    args += list(ros_args)
     log = tempfile.TemporaryFile('w+')  # a pipe nobody reads could fill and block the node
     proc = subprocess.Popen(args, env=ros_env(domain), stdout=log, stderr=subprocess.STDOUT,
-                            text=True)
+                            text=True, process_group=process_group)
     proc.stdout = log
     try:
         yield proc
@@ -118,10 +128,10 @@ class Probe:
         self.executor.add_node(self.node)
         self.messages: dict[str, list] = {}
 
-    def record(self, msg_type, topic: str, qos: QoSProfile | int = 10) -> list:
+    def record(self, msg_type, topic: str, qos: QosSpec | QoSProfile | int = 10) -> list:
         """Keep every message on ``topic``; returns the (live) list."""
         received = self.messages.setdefault(topic, [])
-        self.node.create_subscription(msg_type, topic, received.append, qos)
+        self.node.create_subscription(msg_type, topic, received.append, qos_profile(qos))
         return received
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str = '') -> None:

@@ -10,6 +10,9 @@ import subprocess
 import sys
 import time
 
+from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, MOMENT_TOPIC, read_bag,
+                                                 STATE_TOPIC)
+import numpy as np
 import pytest
 from ros_harness import new_domain, ros_env
 
@@ -29,8 +32,8 @@ def children_of(run_dir: Path) -> list[str]:
     return found.stdout.split()
 
 
-def test_demo_lockstep_json_summary(tmp_path):
-    proc = subprocess.run([EXE, 'demo', '--lockstep', '--duration', '2', '--json', '--out',
+def test_demo_is_lockstep_by_default_and_recorded_from_the_first_state(tmp_path):
+    proc = subprocess.run([EXE, 'demo', '--duration', '2', '--json', '--out',
                            str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -38,8 +41,29 @@ def test_demo_lockstep_json_summary(tmp_path):
     assert SUMMARY_KEYS <= summary.keys() and summary['bag'] == str(tmp_path)
     assert (tmp_path / 'metadata.yaml').is_file()
     assert summary['lost_commands'] == 0 and summary['answered_commands'] == 2001
-    assert summary['duration_s'] == pytest.approx(2.0)
+    assert summary['duration_s'] == pytest.approx(2.0) and summary['mode'] == 'lockstep'
     assert (tmp_path / 'error.png').is_file() and not children_of(tmp_path)
+    tracking = np.load(tmp_path / 'tracking.npz')
+    assert tracking['t'][0] == 0.0 and tracking['t'][-1] == pytest.approx(2.0, abs=0.011)
+    bag = read_bag(tmp_path)
+    for topic in (STATE_TOPIC, COMMAND_TOPIC, MOMENT_TOPIC):  # all from the first state
+        assert bag.stamped(topic).stamp_ns[0] == 0, topic
+    assert len(bag.stamped(STATE_TOPIC)) == len(bag.stamped(COMMAND_TOPIC)) == 2001
+
+
+def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
+    proc = subprocess.run([EXE, 'demo', '--free-run', '--duration', '3', '--json', '--out',
+                           str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary['mode'] == 'free_run' and summary['answered_commands'] > 1000
+    tracking = np.load(tmp_path / 'tracking.npz')
+    assert tracking['t'][0] == 0.0 and np.diff(tracking['t']).max() < 0.5  # no gap at start
+    bag = read_bag(tmp_path)
+    states, commands = bag.stamped(STATE_TOPIC), bag.stamped(COMMAND_TOPIC)
+    # The bag starts with the initial state offered until the controller answers it.
+    assert commands.stamp_ns[0] - states.stamp_ns[0] < 0.2e9
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])

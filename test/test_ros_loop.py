@@ -8,8 +8,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
-from hyperarm_control.ros.controller_node import TRACKING_FIELDS
-from hyperarm_sim.ros.sim_node import LOCKSTEP_QOS, LOOP_QOS
+from hyperarm_sim.interface import LOCKSTEP_QOS, LOOP_QOS, TRACKING_FIELDS
+from hyperarm_sim.ros.node_support import qos_profile
 from hyperarm_sim.wire.cdr_columns import ENCAPSULATION
 import numpy as np
 import pytest
@@ -119,7 +119,8 @@ def test_live_gains_through_set_parameters_and_malformed_states():
         result = call(p, setter, SetParameters.Request(parameters=[double('k1', 25.0)]))
         assert result.results[0].successful
         commands = p.record(WrenchStamped, '/hyperarm/tendon_moment_cmd', LOOP_QOS)
-        state_pub = p.node.create_publisher(JointState, '/hyperarm/state', LOOP_QOS)
+        state_pub = p.node.create_publisher(JointState, '/hyperarm/state',
+                                            qos_profile(LOOP_QOS))
         p.spin_until(lambda: state_pub.get_subscription_count() > 0, 30, 'the controller')
         rng = np.random.default_rng(8)
         q, v = rng.normal(size=101), rng.normal(size=101)

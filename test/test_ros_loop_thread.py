@@ -4,8 +4,10 @@
 
 import time
 
-from hyperarm_sim.ros.loop_thread import loop_node_name, LoopThread
+from hyperarm_sim.ros import rcl_wait
+from hyperarm_sim.ros.loop_thread import chosen_way, loop_node_name, LoopThread, WAIT_ENV, WAYS
 import pytest
+import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import new_domain, probe
 from std_msgs.msg import String
@@ -14,9 +16,10 @@ pytestmark = pytest.mark.ros
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def test_raw_messages_deadlines_and_a_subscription_added_while_running():
+@pytest.mark.parametrize('way', WAYS)
+def test_raw_messages_deadlines_and_a_subscription_added_while_running(way):
     with probe(new_domain()) as p:
-        loop = LoopThread(p.node)
+        loop = LoopThread(p.node, way)
         first, second, deadlines = [], [], []
         loop.subscribe(String, '/loop_test/a', QOS, lambda data, info: first.append((data, info)))
         start = time.monotonic_ns()
@@ -25,6 +28,7 @@ def test_raw_messages_deadlines_and_a_subscription_added_while_running():
                    lambda: deadlines.append(time.monotonic_ns()))
         try:
             assert loop.node.get_name() == loop_node_name(p.node.get_name())
+            assert loop.way == way
             pub_a = p.node.create_publisher(String, '/loop_test/a', QOS)
             p.spin_until(lambda: pub_a.get_subscription_count() == 1, 30, 'the loop reader')
             pub_a.publish(String(data='one'))
@@ -45,9 +49,10 @@ def test_raw_messages_deadlines_and_a_subscription_added_while_running():
         assert len(deadlines) >= 20 and min(late) >= 0  # never early
 
 
-def test_a_failing_handler_ends_the_loop_and_shuts_the_context_down():
+@pytest.mark.parametrize('way', WAYS)
+def test_a_failing_handler_ends_the_loop_and_shuts_the_context_down(way):
     with probe(new_domain()) as p:
-        loop = LoopThread(p.node)
+        loop = LoopThread(p.node, way)
 
         def broken(data, info):
             raise RuntimeError('a bug in a handler')
@@ -63,3 +68,27 @@ def test_a_failing_handler_ends_the_loop_and_shuts_the_context_down():
         assert isinstance(loop.failure, RuntimeError)
         assert not p.context.ok()  # so the node's executor ends and run_node exits with 1
         loop.stop()
+
+
+def test_the_rclpy_internals_of_the_rcl_way_are_still_there():
+    """Fails loudly when an rclpy release moves what rcl_wait uses; the loop then falls back."""
+    assert rcl_wait.available(), f'rclpy {rclpy.__file__}: no rclpy_implementation.WaitSet'
+    for name in ('clear_entities', 'add_subscription', 'add_guard_condition', 'wait',
+                 'get_ready_entities'):
+        assert hasattr(rcl_wait._rclpy.WaitSet, name), name
+    with probe(new_domain()) as p:
+        sub = p.node.create_subscription(String, '/loop_test/d', lambda *_: None, QOS, raw=True)
+        assert hasattr(sub.handle, 'take_message') and hasattr(sub.handle, 'pointer')
+        assert sub.handle.take_message(String, True) is None  # nothing yet, and no error
+
+
+def test_the_way_is_chosen_by_the_environment(monkeypatch):
+    monkeypatch.setenv(WAIT_ENV, 'executor')
+    assert chosen_way() == 'executor'
+    monkeypatch.setenv(WAIT_ENV, 'rcl')
+    assert chosen_way() == 'rcl'
+    monkeypatch.delenv(WAIT_ENV)
+    assert chosen_way() == 'rcl'
+    monkeypatch.setenv(WAIT_ENV, 'fast')
+    with pytest.raises(ValueError, match='HYPERARM_LOOP_WAIT must be one of rcl, executor'):
+        chosen_way()

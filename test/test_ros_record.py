@@ -23,7 +23,7 @@ from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records.bag_reader import read_bag
 from hyperarm_control.records.run_analysis import fitted_decay_rate
-from hyperarm_control.ros.recorder_node import RECORDER_NODE
+from hyperarm_sim.interface import RECORDER_NODE
 from hyperarm_sim.ros.loop_thread import loop_node_name
 from mcap.reader import make_reader
 import numpy as np

@@ -7,7 +7,8 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.law.presets import Preset
-from hyperarm_sim.ros.sim_node import LOOP_QOS
+from hyperarm_sim.interface import LOOP_QOS
+from hyperarm_sim.ros.node_support import qos_profile
 from hyperarm_sim.wire.cdr_columns import ENCAPSULATION
 import numpy as np
 import pytest
@@ -56,7 +57,8 @@ def test_topics_types_and_contents():
 
 
 def publish_commands(p, values, period=0.002, stamp_ns=0):
-    pub = p.node.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd', LOOP_QOS)
+    pub = p.node.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd',
+                                  qos_profile(LOOP_QOS))
     p.spin_until(lambda: pub.get_subscription_count() > 0, 30, 'the simulator to subscribe')
     for value in values:
         msg = WrenchStamped()

@@ -25,20 +25,18 @@ from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, decode_stamped, 
                                                  MOMENT_TOPIC, PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
 from hyperarm_control.records.run_analysis import analyse, AnalysisError, public, RunRecord
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.interface import ANALYSIS_NODE
 from hyperarm_sim.params import defaults, read_params_file, resolve_preset
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.node_support import run_node
+from hyperarm_sim.ros.node_support import adapted_qos, run_node
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-ANALYSIS_NODE = 'hyperarm_analysis'
-ANY_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                            reliability=ReliabilityPolicy.BEST_EFFORT)
-"""Best effort matches every writer, live (best effort) or replayed (reliable)."""
+DISCOVERY_PERIOD_S = 0.05
+"""How often the node looks for the writers of the topics it does not follow yet [s]."""
 STAMPED = {STATE_TOPIC: JointState, COMMAND_TOPIC: WrenchStamped, MOMENT_TOPIC: WrenchStamped}
 
 
@@ -60,14 +58,24 @@ class AnalysisNode(Node):
         self.raw: dict[str, list[tuple[int, int, bytes]]] = {topic: [] for topic in STAMPED}
         self.events: dict[str, list] = {DIAGNOSTICS_TOPIC: [], PARAMETER_EVENTS_TOPIC: []}
         self.loop = LoopThread(self)
-        for topic, cls in STAMPED.items():
-            self.loop.subscribe(cls, topic, ANY_WRITER_QOS, self._keeper(topic))
-        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
+        self._unfollowed = dict(STAMPED)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC.lstrip('/'),
                                  self._event_keeper(DIAGNOSTICS_TOPIC), 100)
         self.create_subscription(ParameterEvent, PARAMETER_EVENTS_TOPIC,
                                  self._event_keeper(PARAMETER_EVENTS_TOPIC), 1000)
         self.create_service(Trigger, '~/report', self._on_report)
+        self.create_timer(DISCOVERY_PERIOD_S, self._follow)
         self.loop.start()
+
+    def _follow(self) -> None:
+        """Subscribe to each stamped topic once it has a writer, with a QoS that matches it."""
+        for topic, cls in list(self._unfollowed.items()):
+            relative = topic.lstrip('/')  # so that it moves with a namespace
+            writers = self.get_publishers_info_by_topic(self.resolve_topic_name(relative))
+            if writers:
+                self.loop.subscribe(cls, relative, adapted_qos([w.qos_profile for w in writers]),
+                                    self._keeper(topic))
+                del self._unfollowed[topic]
 
     def _keeper(self, topic: str):
         kept = self.raw[topic]
@@ -89,7 +97,8 @@ class AnalysisNode(Node):
                                         lambda data, cls=STAMPED[topic]:
                                         deserialize_message(data, cls))
                   for topic, messages in self.raw.items()}
-        record = RunRecord.from_topics(dict(self.values), series, self.events)
+        record = RunRecord.from_topics(dict(self.values), series, self.events,
+                                       self.get_namespace())
         return public(analyse(record))
 
     def _on_report(self, request: Trigger.Request, response: Trigger.Response

@@ -18,8 +18,9 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
-from hyperarm_control.ros.recorder_node import RECORDER_NODE
-from hyperarm_sim.params import CONTROLLER_NODE, SIM_NODE
+from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, RECORDER_NODE,
+                                    SIM_LOOP_STATUS, SIM_NODE, status_name, TRACKING)
+from hyperarm_sim.params import section_key
 from hyperarm_sim.ros.loop_thread import loop_node_name
 import numpy as np
 import rclpy
@@ -34,7 +35,7 @@ STARTUP_TIMEOUT_S = 120.0
 TRACKING_DRAINED_S = 0.5
 """After a lockstep run, tracking silent this long means the last sample has arrived [s]."""
 STOP_GRACE_S = 10.0
-CONTROLLER_TOPICS = ('/hyperarm/tendon_moment_cmd', '/hyperarm/tracking')
+CONTROLLER_TOPICS = ('/' + COMMAND, '/' + TRACKING)
 
 
 class DemoError(RuntimeError):
@@ -56,15 +57,15 @@ def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record
              ) -> Path:
     """Write the node settings the demo adds on top of the preset."""
     sim = {'lockstep': lockstep, 'diagnostics_period': 0.5,
-           'wait_for_subscribers': 2 if record else 1, 'start_on_answer': True, **extra}
+           'wait_for_subscribers': 2 if record else 1, 'wait_for_all_readers': record,
+           'start_on_answer': True, **extra}
     if lockstep:
         sim['stop_after'] = float(duration)
     path = run_dir / 'demo_overrides.yaml'
-    path.write_text(yaml.safe_dump({SIM_NODE: {'ros__parameters': sim},
-                                    CONTROLLER_NODE: {'ros__parameters':
-                                                      {'diagnostics_period': 1.0}},
-                                    RECORDER_NODE: {'ros__parameters':
-                                                    {'output': str(run_dir)}}}))
+    path.write_text(yaml.safe_dump({
+        section_key(SIM_NODE): {'ros__parameters': sim},
+        section_key(CONTROLLER_NODE): {'ros__parameters': {'diagnostics_period': 1.0}},
+        section_key(RECORDER_NODE): {'ros__parameters': {'output': str(run_dir)}}}))
     return path
 
 
@@ -103,10 +104,9 @@ class _Watcher:
         self._t0 = 0.0
         self.last_tracking = 0.0
         """Monotonic time of the last tracking message [s]."""
-        if track:
-            self.node.create_subscription(Float64MultiArray, '/hyperarm/tracking',
-                                          self._on_tracking, 100)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+        self._tracking = self.node.create_subscription(
+            Float64MultiArray, TRACKING, self._on_tracking, 100) if track else None
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
                                       10)
 
     def _on_tracking(self, msg: Float64MultiArray) -> None:
@@ -120,10 +120,14 @@ class _Watcher:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name == 'hyperarm_sim: loop':
+            if status.name == status_name(SIM_NODE, SIM_LOOP_STATUS):
                 self.seen.sim_diagnostics = {kv.key: kv.value for kv in status.values}
                 self.seen.sim_diagnostics['message'] = status.message
                 self.seen.diagnostics_seen += 1
+
+    def tracking_matched(self) -> bool:
+        """Whether this node's tracking reader is matched to the controller's writer."""
+        return self._tracking.get_publisher_count() > 0
 
     def recorder_follows(self, topics: tuple[str, ...]) -> bool:
         """Whether the recorder has subscribed to every one of ``topics``."""
@@ -177,10 +181,15 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                                STARTUP_TIMEOUT_S, recorder, 'the recorder to start')
         procs.append(_start('hyperarm_control.ros.controller_node', layers, env,
                             run_dir / 'controller.log'))
+        # The simulator holds the first state until its readers are there (the recorder's
+        # on every one of its topics); the controller's readers must be there before that.
         if record:
             watcher.spin_until(lambda: watcher.recorder_follows(CONTROLLER_TOPICS),
                                STARTUP_TIMEOUT_S, procs + recorder,
                                'the recorder to follow the controller')
+        if track:
+            watcher.spin_until(watcher.tracking_matched, STARTUP_TIMEOUT_S, procs + recorder,
+                               'the demo to follow the controller')
         procs.insert(0, _start('hyperarm_sim.ros.sim_node', layers, env, run_dir / 'sim.log'))
 
         def answered() -> int:

@@ -26,8 +26,10 @@ from typing import Any
 
 from hyperarm_control.records.bag_writer import BagWriteError, BagWriter
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.interface import (CONTROLLER_NODE, join_namespace, RECORDED_TOPICS,
+                                    RECORDER_NODE, SIM_NODE)
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.node_support import run_node
+from hyperarm_sim.ros.node_support import adapted_qos, run_node
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.duration import Duration
@@ -37,15 +39,8 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-RECORDER_NODE = 'hyperarm_recorder'
-DEFAULT_TOPICS = [
-    '/hyperarm/state', '/hyperarm/tendon_moment', '/hyperarm/tendon_moment_cmd',
-    '/hyperarm/tracking', '/hyperarm/backbone', '/diagnostics', '/clock', '/parameter_events',
-]
-DEFAULT_PARAMETER_NODES = ['/hyperarm_sim', '/hyperarm_controller']
+DEFAULT_PARAMETER_NODES = [SIM_NODE, CONTROLLER_NODE]
 DISCOVERY_PERIOD_S = 0.05
-QUEUE_DEPTH = 1000
-"""Per-subscription queue: about a second of the 1 kHz topics, should the writer stall."""
 
 
 def qos_dict(qos: QoSProfile) -> dict[str, Any]:
@@ -66,16 +61,6 @@ def qos_dict(qos: QoSProfile) -> dict[str, Any]:
     }
 
 
-def adapted_qos(offered: list[QoSProfile]) -> QoSProfile:
-    """Return a reader QoS that matches every offered profile and loses nothing it need not."""
-    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
 def message_class(msg_type: str):
     """Import the Python class of ``pkg/msg/Type``."""
     package, _, name = msg_type.split('/')
@@ -91,15 +76,24 @@ class RecorderNode(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
         output = self._declare('output', f'runs/{stamp}', 'bag directory (created)')
-        self.topics: list[str] = self._declare('topics', DEFAULT_TOPICS, 'topics recorded')
-        self.parameter_nodes: list[str] = self._declare(
-            'parameter_nodes', DEFAULT_PARAMETER_NODES, 'nodes whose parameters are stored')
+        topics = self._declare('topics', list(RECORDED_TOPICS),
+                               'topics recorded; relative names resolve in this namespace')
+        nodes = self._declare('parameter_nodes', DEFAULT_PARAMETER_NODES,
+                              'nodes whose parameters are stored; relative names resolve in '
+                              'this namespace')
         flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes; a '
                                      'kill -9 loses at most this much')
         if not (flush_period > 0.0):
             raise ParameterError('flush_period', 'must be > 0', flush_period)
-        if not self.topics or not all(t.startswith('/') for t in self.topics):
-            raise ParameterError('topics', 'must be absolute topic names', self.topics)
+        if not topics or not all(isinstance(t, str) and t for t in topics):
+            raise ParameterError('topics', 'must be a non-empty list of topic names', topics)
+        try:
+            self.topics: list[str] = [self.resolve_topic_name(t) for t in topics]
+        except Exception as err:  # noqa: B902 - rclpy raises rcl's own errors for bad names
+            raise ParameterError('topics', f'holds an invalid topic name ({err})', topics
+                                 ) from None
+        self.parameter_nodes: list[str] = [join_namespace(self.get_namespace(), n)
+                                           for n in nodes]
         try:
             self.bag = BagWriter(output)
         except (BagWriteError, OSError) as err:
@@ -213,6 +207,7 @@ class RecorderNode(Node):
         if not self.bag.closed:
             self.bag.add_metadata('hyperarm/recorder', {
                 'sequence_gaps': str(self.sequence_gaps),
+                'late_messages': str(self.bag.late_messages),
                 **{f'gaps:{name}': str(n) for name, n in self._gaps.items()},
                 **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()}})
             self.bag.close()

@@ -1,14 +1,17 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""What the nodes need from ROS: schema parameters, stamps, lean publishers, and a main loop."""
+"""What the nodes need from ROS: schema parameters, QoS, lean publishers, and a main loop."""
 
+import signal
 import sys
 from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.params import coerce, Field, SCHEMA, SHARED
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from hyperarm_sim.interface import QosSpec
+from hyperarm_sim.params import coerce, Field, FIELDS, SCHEMA, SHARED
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
@@ -16,6 +19,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
 def fields_for(section: str) -> list[Field]:
@@ -61,49 +65,123 @@ def parameter_value(param: Parameter) -> Any:
     return coerce(param.name, param.value)
 
 
+def checked_parameters(params: list[Parameter]) -> SetParametersResult:
+    """
+    Check a set of parameters against the schema; the first bad one rejects them all.
+
+    Names the schema does not know pass: they belong to whoever declared them (rclpy's
+    own ``use_sim_time``, say). The descriptors' ranges are checked by rclpy before this.
+    """
+    for param in params:
+        if param.name in FIELDS:
+            try:
+                parameter_value(param)
+            except ParameterError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+    return SetParametersResult(successful=True)
+
+
+DIAGNOSTIC_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+                     'ERROR': DiagnosticStatus.ERROR}
+
+
+def diagnostic_status(level: str, name: str, message: str, values: dict) -> DiagnosticStatus:
+    """Build a status from the core's plain report: level 'OK', 'WARN' or 'ERROR'."""
+    return DiagnosticStatus(level=DIAGNOSTIC_LEVELS[level], name=name, message=message,
+                            hardware_id='hyperarm',
+                            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
 def stamp_of(ns: int) -> Time:
     """Build a builtin_interfaces/Time from integer nanoseconds."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def _note_stop_request(_signum, _frame) -> None:
+    """
+    Python's half of SIGINT and SIGTERM: nothing to do, and above all no KeyboardInterrupt.
+
+    rclpy's own handler, installed on top of this one by ``rclpy.init``, shuts the context
+    down, which ends the executor's spin; it then calls this one. A terminal's Ctrl-C
+    reaches the whole process group and launch sends each node its own SIGINT after it, so
+    a second signal can land while the node is being destroyed: raising there printed a
+    traceback and made the exit code -2.
+    """
+
+
 def run_node(node_factory: Callable[[], Node], args=None) -> int:
     """
-    Spin one node until shutdown; a bad parameter is one line on stderr and exit code 2.
+    Spin one node until SIGINT, SIGTERM or shutdown, and return the process's exit code.
 
-    A node whose control loop (its ``loop`` attribute) failed exits with code 1.
+    0 after a stop by signal; 2 with one line on stderr for a bad parameter; 1 if the
+    node's control loop (its ``loop`` attribute) failed.
     """
+    signal.signal(signal.SIGINT, _note_stop_request)
+    signal.signal(signal.SIGTERM, _note_stop_request)
     rclpy.init(args=args)
+    executor = SingleThreadedExecutor()  # first: a signal during the node's start ends its spin
     node = None
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except ParameterError as err:
         name = getattr(node_factory, 'NODE_NAME', node_factory.__name__)
         print(f'{name}: error: {err}', file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
-    except Exception:  # noqa: B902 - SIGINT/SIGTERM can shut the context mid-wait
+    except Exception:  # noqa: B902 - a signal can shut the context mid-construction
         if rclpy.ok():
             raise
     finally:
+        executor.shutdown(timeout_sec=0.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        # From here on the process only exits. Ignored, not handled: the interpreter puts
+        # handled signals back to their default (terminate) while it finalises, and the DDS
+        # participant can take a while to leave.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     loop = getattr(node, 'loop', None)
     return 1 if loop is not None and loop.failure is not None else 0
 
 
-def lean_publisher(node: Node, msg_type, topic: str, qos):
+def qos_profile(qos: QosSpec | QoSProfile | int) -> QoSProfile | int:
+    """Build the rclpy profile of a contract QoS (:mod:`hyperarm_sim.interface`)."""
+    if not isinstance(qos, QosSpec):
+        return qos
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+        reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local
+                    else DurabilityPolicy.VOLATILE))
+
+
+def lean_publisher(node: Node, msg_type, topic: str, qos: QosSpec | QoSProfile | int):
     """
     Create a publisher without rclpy's default QoS-event handlers.
 
-    Each handler is one more entity in every executor wait: on this machine the simulator's
-    executor iteration drops from about 165 us to about 120 us without them. Subscriptions
-    keep theirs, so a QoS mismatch is still reported on the receiving side.
+    Each handler is one more entity in every wait of the executor that also serves the
+    node's parameters. Subscriptions keep theirs, so a QoS mismatch is still reported on
+    the receiving side.
     """
-    return node.create_publisher(msg_type, topic, qos,
+    return node.create_publisher(msg_type, topic, qos_profile(qos),
                                  event_callbacks=PublisherEventCallbacks(
                                      use_default_callbacks=False))
+
+
+def adapted_qos(offered: list[QoSProfile], depth: int = 1000) -> QoSProfile:
+    """
+    Return a reader QoS that matches every offered profile and loses nothing it need not.
+
+    Reliable only if every writer is, transient-local likewise, as ``ros2 bag record``
+    adapts. The default depth holds about a second of the 1 kHz topics.
+    """
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

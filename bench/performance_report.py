@@ -1,0 +1,116 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Write docs/PERFORMANCE.md from the JSON that ``make bench``'s three benchmarks printed.
+
+    .venv/bin/python bench/performance_report.py OFFLINE.json LOOP.json BAG.json [--out FILE]
+
+Every figure in that page comes from these files, so the page says when, where and how it
+was measured, and how to measure it again.
+"""
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+GOALS = {'p99_over_floor': 1.25, 'steps_per_s': 1500, 'read_bag_states_per_s': 100_000}
+"""The goals of issue 9, as ratios or rates within one run."""
+
+
+def verdict(met: bool) -> str:
+    return 'met' if met else '**not met**'
+
+
+def offline_section(r: dict) -> list[str]:
+    off, rk = r['offline'], r['versus_rk45']
+    lines = ['## Offline stepping (`bench/bench_offline.py`)', '',
+             f'Preset {r["preset"]}, {r["nodes"]} nodes, dt {r["dt"]} s, the PD law every '
+             f'{r["control_period"]} s, one core, Python {r["python"]}.', '',
+             f'- closed loop, {off["duration_s"]:g} s simulated x {off["repeats"]}: median '
+             f'{off["median_wall_s"] * 1e3:.1f} ms wall, **{off["real_time_factor"]:.0f}x real '
+             f'time** (best {off["best_real_time_factor"]:.0f}x)']
+    if rk.get('rk45'):
+        lines.append(f'- against scipy RK45 at matched accuracy over {rk["duration_s"]:g} s: '
+                     f'Verlet error {rk["verlet_error"]:.2e} in {rk["verlet_wall_s"] * 1e3:.1f} '
+                     f'ms; RK45 (rtol {rk["rk45"]["rtol"]:g}) {rk["rk45"]["error"]:.2e} in '
+                     f'{rk["rk45"]["wall_s"] * 1e3:.0f} ms: **{rk["speedup_vs_rk45"]:.0f}x**')
+    return lines + ['']
+
+
+def loop_section(r: dict) -> list[str]:
+    lines = ['## The loop over DDS (`bench/bench_loop.py`)', '',
+             'Latency: from the simulator publishing a state to it receiving the command '
+             'that answers it. The transport floor (`bench/pingpong.py`) sends the same '
+             'messages over the same DDS between two processes that compute nothing, in the '
+             'same run, just before the nodes. Each way of serving the loop '
+             '(`HYPERARM_LOOP_WAIT`) is measured with its own floor.', '',
+             '| way | floor p50 / p99 [ms] | nodes p50 / p99 [ms] | p99 / floor | lost '
+             '(nodes) | lost (floor) | lockstep [steps/s] |',
+             '|---|---|---|---|---|---|---|']
+    for way, w in r['ways'].items():
+        floor, fr, ls = w['transport_floor'], w['free_run'], w['lockstep']
+        lines.append(
+            f'| `{way}` | {floor["latency_p50_ms"]:.3f} / {floor["latency_p99_ms"]:.3f} | '
+            f'{fr["latency_p50_ms"]:.3f} / {fr["latency_p99_ms"]:.3f} | '
+            f'{w["p99_over_floor"]:.2f} | {fr["lost_commands"]} of '
+            f'{fr["answered"] + fr["lost_commands"]} | {floor["lost_commands"]} of '
+            f'{floor["answered"] + floor["lost_commands"]} | {ls["steps_per_s"]:.0f} |')
+    lines += ['', f'Free run {next(iter(r["ways"].values()))["free_run"]["duration_s"]:g} s at '
+              '1 kHz; lockstep '
+              f'{next(iter(r["ways"].values()))["lockstep"]["sim_s"]:g} s simulated.', '',
+              'Goals, for the default way:']
+    default = r['ways'].get('rcl') or next(iter(r['ways'].values()))
+    ratio, rate = default['p99_over_floor'], default['lockstep']['steps_per_s']
+    lost = default['free_run']['lost_commands']
+    lines += [f'- nodes p99 at most {GOALS["p99_over_floor"]} x the floor: {ratio:.2f}, '
+              f'{verdict(ratio <= GOALS["p99_over_floor"])}',
+              f'- 0 lost commands in free run: {lost}, {verdict(lost == 0)}',
+              f'- lockstep at least {GOALS["steps_per_s"]} steps/s: {rate:.0f}, '
+              f'{verdict(rate >= GOALS["steps_per_s"])}', '']
+    return lines
+
+
+def bag_section(r: dict) -> list[str]:
+    rec, read = r['recorder'], r['read']
+    rate = read['read_bag_states_per_s']
+    return ['## Recording and reading (`bench/bench_bag.py`)', '',
+            f'A {r["duration_s"]:g} s free run at 1 kHz, recorded as `hyperarm demo` records '
+            'it; drops are counted from the sequence numbers that the bag keeps of each '
+            'publisher.', '',
+            f'- recorder: **{rec["dropped"]} messages dropped**, '
+            f'{verdict(rec["dropped"] == 0)} (goal 0); bag {rec["bag_mb"]:.1f} MB; the loop '
+            f'meanwhile: p99 {rec["loop_latency_p99_ms"]:.3f} ms, '
+            f'{rec["loop_lost_commands"]} commands lost',
+            f'- `read_bag` as `analyze` reads it: **{rate:,.0f} states/s**, '
+            f'{verdict(rate >= GOALS["read_bag_states_per_s"])} (goal 100,000); every field '
+            f'{read["read_bag_all_fields_states_per_s"]:,.0f}/s; mcap-ros2-support one by one '
+            f'{read["plain_decode_states_per_s"]:,.0f}/s ({read["speedup"]:.1f}x)',
+            f'- `hyperarm analyze` of the bag, every metric: {read["analyze_total_s"]:.2f} s', '']
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('offline', type=Path)
+    parser.add_argument('loop', type=Path)
+    parser.add_argument('bag', type=Path)
+    parser.add_argument('--out', type=Path, default=Path('docs/PERFORMANCE.md'))
+    args = parser.parse_args()
+    try:
+        offline, loop, bag = (json.loads(p.read_text()) for p in (args.offline, args.loop,
+                                                                  args.bag))
+    except (OSError, ValueError) as err:
+        sys.exit(f'performance_report: cannot read the benchmark output: {err}')
+    lines = ['# Performance', '',
+             '<!-- Written by `make bench` (bench/performance_report.py): do not edit. -->', '',
+             f'Measured on {loop["date"]} on {loop["machine"]}, {loop["cores"]} cores, load '
+             f'average {loop.get("load_average_1min", "?")} at the start of the loop '
+             'benchmark. The machine is shared: compare figures within one run, as ratios. '
+             'Run `make bench` to measure again and rewrite this page.', '']
+    lines += offline_section(offline) + loop_section(loop) + bag_section(bag)
+    args.out.write_text('\n'.join(lines))
+    print(f'performance_report: wrote {args.out}')
+
+
+if __name__ == '__main__':
+    main()
