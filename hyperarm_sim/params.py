@@ -3,6 +3,11 @@
 """
 Every hyperarm parameter: name, params-file section, type, default, limits and meaning.
 
+The schema is generated: each parameter is a field of a config dataclass (:data:`SOURCES`,
+declared with :func:`hyperarm_sim.config.param`), which holds its default, doc and unit,
+limits and rule. docs/PARAMETERS.md is generated from this schema by
+:mod:`hyperarm_sim.params_doc`.
+
 A preset is a ROS 2 params file: the arm constants sit in the ``/**:`` section that every
 node reads, the simulator's and controller's own settings in ``/**/hyperarm_sim:`` and
 ``/**/hyperarm_controller:``, which match those nodes in any namespace (a plain
@@ -11,18 +16,19 @@ dotted parameter names (``arm.length``).
 The CLI, the nodes and the bag analysis all read parameters through this one schema.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
 import sys
 from typing import Any, Iterable, Mapping
 
-from hyperarm_sim.errors import ParameterError, require_finite, require_positive
+from hyperarm_sim.config import parameters, unit_of
+from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
+from hyperarm_sim.loop.sim_loop import LoopSettings
 from hyperarm_sim.physics.arm import ArmParams
-from hyperarm_sim.physics.grid import Grid
-from hyperarm_sim.physics.stepper import ArmState
-import numpy as np
+from hyperarm_sim.settings import (DesiredShape, GridSettings, NodeSettings, PDGains,
+                                   SimSettings)
 import yaml
 
 SHARED = '/**'
@@ -55,68 +61,61 @@ class Field:
     low: float | None = None
     high: float | None = None
     """Hard limits, inclusive, enforced by the parameter descriptor."""
+    rule: str = ''
+    """The rule its dataclass checks: '> 0', '>= 5', 'none, sine'; '' for none."""
+    finite: bool = True
+    """A float must be finite; when False, .inf is allowed too."""
+    source: str = ''
+    """The dataclass field(s) that define it: 'ArmParams.length'."""
 
     @property
     def section(self) -> str:
         """Home section of the parameter (the first listed)."""
         return self.sections[0]
 
+    @property
+    def unit(self) -> str:
+        """Return the unit in the doc's first brackets ('N m^2'), or '' for none."""
+        return unit_of(self.doc)
 
-SCHEMA: tuple[Field, ...] = (
-    Field((SHARED,), 'arm.length', float, 1.0, 'arm length l [m]'),
-    Field((SHARED,), 'arm.inertia_density', float, 1.0,
-          'rotational inertia density I_rho [kg m]'),
-    Field((SHARED,), 'arm.bending_stiffness', float, 1.5, 'bending stiffness EI [N m^2]'),
-    Field((SHARED,), 'arm.damping', float, 0.5, 'equivalent damping b [N m s/rad per m]'),
-    Field((SHARED,), 'arm.elastic', float, 15.0, 'elastic coefficient c [N m/rad per m]'),
-    Field((SHARED,), 'arm.rho_g', float, 0.0, 'gravity load density rho g [N/m]; eta = rho_g l'),
-    Field((SHARED,), 'arm.gravity_model', str, 'none', "gravity model h(q): 'none' or 'sine'"),
-    Field((SHARED,), 'grid.nodes', int, 101, 'grid nodes, both ends included'),
-    Field((SIM_NODE,), 'dt', float, 1.0e-3, 'physics step [s], below the CFL limit'),
-    Field((SIM_NODE,), 'control_period', float, 1.0e-3,
-          'state publish and control period [s], a whole multiple of dt'),
-    Field((SIM_NODE,), 'initial.amplitude', float, 0.0,
-          'q(0, s) = amplitude cos(wavenumber s) [rad]'),
-    Field((SIM_NODE,), 'initial.wavenumber', float, 0.0, 'of the initial shape [1/m]'),
-    Field((SIM_NODE,), 'lockstep', bool, False,
-          'advance one control period per answered state, and own /clock'),
-    Field((SIM_NODE,), 'command_timeout', float, 0.1,
-          'a command older than this [s] is stale: hold safe_moment instead', True, 1e-3, 60.0),
-    Field((SIM_NODE,), 'safe_moment', float, -3.8,
-          'tip moment held while commands are stale [N m]; presets set it to tau_d', True),
-    Field((SIM_NODE,), 'stop_after', float, 0.0,
-          'stop stepping at this simulated time [s]; 0 runs forever', True, 0.0, 1e9),
-    Field((SIM_NODE,), 'wait_for_subscribers', int, 0,
-          'hold the initial state, unpublished, until /hyperarm/state has this many '
-          'subscribers (the controller, a recorder); lockstep waits for at least one'),
-    Field((SIM_NODE,), 'wait_for_all_readers', bool, False,
-          'hold the initial state, unpublished, until every topic the simulator publishes '
-          'has a reader (a recorder), so that a bag begins with the first state'),
-    Field((SIM_NODE,), 'start_on_answer', bool, False,
-          'free run: once the subscribers are there, offer the initial state every 10 ms '
-          'until a command answers it, and start the clock only then'),
-    Field((SIM_NODE,), 'backbone_period', float, 0.05,
-          'period of the /hyperarm/backbone marker, in simulated time [s]', False, 1e-3, 60.0),
-    Field((SIM_NODE, CONTROLLER_NODE), 'diagnostics_period', float, 1.0,
-          'period of /diagnostics [s]', False, 1e-2, 60.0),
-    Field((CONTROLLER_NODE,), 'k1', float, 18.0, 'proportional gain k1 of (3.3)', True,
-          0.0, 1.0e6),
-    Field((CONTROLLER_NODE,), 'k2', float, 2.0, 'derivative gain k2 of (3.3)', True,
-          0.0, 1.0e6),
-    Field((CONTROLLER_NODE,), 'tau_d', float, -3.8, 'feed-forward tip moment tau^d [N m]',
-          True, -1.0e6, 1.0e6),
-    Field((CONTROLLER_NODE,), 'desired.amplitude', float, 1.8,
-          'q_d(s) = amplitude cos(wavenumber s) [rad]', True, -1.0e3, 1.0e3),
-    Field((CONTROLLER_NODE,), 'desired.wavenumber', float, 1.5, 'of the desired shape [1/m]',
-          True, -1.0e3, 1.0e3),
-    Field((CONTROLLER_NODE, SIM_NODE), 'tau_limit', float, math.inf,
-          'actuator limit |tau| [N m]; the controller clips its command, the simulator the '
-          'moment it applies'),
-    Field((CONTROLLER_NODE,), 'tracking_every', int, 10,
-          'publish /hyperarm/tracking for every n-th state (1: all; 10: 100 Hz at 1 kHz)'),
-    Field((CONTROLLER_NODE,), 'enforce_gain_conditions', bool, True,
-          'reject live gain changes that break the gain conditions', True),
+
+SOURCES: tuple[tuple[type, tuple[str, ...]], ...] = (
+    (ArmParams, (SHARED,)),
+    (GridSettings, (SHARED,)),
+    (SimSettings, (SIM_NODE,)),
+    (PDGains, (CONTROLLER_NODE,)),
+    (DesiredShape, (CONTROLLER_NODE,)),
+    (LoopSettings, (SIM_NODE,)),
+    (NodeSettings, ()),
 )
+"""The config dataclasses whose fields are the parameters, with the params-file sections of
+their fields (a field that names its own sections keeps them)."""
+
+
+def _schema() -> tuple[Field, ...]:
+    """Build one Field per parameter from the dataclasses of :data:`SOURCES`."""
+    found: dict[str, Field] = {}
+    for cls, sections in SOURCES:
+        for p in parameters(cls):
+            spec = p.spec
+            field = Field(spec.sections or sections, p.name, p.kind, p.default, spec.doc,
+                          spec.live, spec.low, spec.high, spec.rule, spec.finite,
+                          f'{p.owner.__name__}.{p.attribute}')
+            if not field.sections:
+                raise TypeError(f'{field.source} names no params-file section')
+            twin = found.get(p.name)
+            if twin is None:
+                found[p.name] = field
+            elif replace(twin, source='') == replace(field, source=''):
+                found[p.name] = replace(twin, source=f'{twin.source}, {field.source}')
+            else:
+                raise TypeError(f'{twin.source} and {field.source} declare {p.name} '
+                                'differently: declare both with one function')
+    return tuple(found.values())
+
+
+SCHEMA: tuple[Field, ...] = _schema()
+"""Every hyperarm parameter, generated from the config dataclasses."""
 FIELDS: dict[str, Field] = {f.name: f for f in SCHEMA}
 
 
@@ -127,7 +126,7 @@ def coerce(name: str, value: Any) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(name, 'must be a number', value)
         number = float(value)
-        if math.isnan(number) or (math.isinf(number) and name != 'tau_limit'):
+        if math.isnan(number) or (math.isinf(number) and field.finite):
             raise ParameterError(name, 'must be a finite number', value)
         return number
     if field.kind is int:
@@ -187,7 +186,7 @@ def read_params_file(path: Path) -> dict[str, Any]:
     seen: dict[str, set[str]] = {}
     for key, body in document.items():
         section = node_section(str(key))
-        if section not in (SHARED, SIM_NODE, CONTROLLER_NODE):
+        if section not in NODE_SECTIONS:
             continue  # other nodes' sections are theirs
         params = body.get('ros__parameters') if isinstance(body, Mapping) else None
         if not isinstance(params, Mapping):
@@ -211,6 +210,26 @@ def read_params_file(path: Path) -> dict[str, Any]:
                                  f'reads it: {", ".join(sections)} (missing in '
                                  f'{", ".join(missing)})')
     return values
+
+
+NODE_SECTIONS = (SHARED, SIM_NODE, CONTROLLER_NODE)
+"""The params-file sections hyperarm reads: every node's, then each node's own."""
+
+
+def params_text(values: Mapping[str, Any]) -> str:
+    """Write ``values`` as a ROS params file that :func:`read_params_file` reads back."""
+    document: dict[str, Any] = {}
+    for section in NODE_SECTIONS:
+        tree: dict[str, Any] = {}
+        for field in SCHEMA:
+            if section in field.sections:
+                *groups, leaf = field.name.split('.')
+                node = tree
+                for group in groups:
+                    node = node.setdefault(group, {})
+                node[leaf] = values[field.name]
+        document[section_key(section)] = {'ros__parameters': tree}
+    return yaml.safe_dump(document, sort_keys=False)
 
 
 def preset_dirs() -> list[Path]:
@@ -243,47 +262,9 @@ def resolve_preset(spec: str) -> Path:
 
 def arm_params(values: Mapping[str, Any]) -> ArmParams:
     """Build the arm constants from schema values."""
-    return ArmParams(values['arm.length'], values['arm.inertia_density'],
-                     values['arm.bending_stiffness'], values['arm.damping'],
-                     values['arm.elastic'], values['arm.rho_g'], values['arm.gravity_model'])
+    return ArmParams.from_values(values)
 
 
 def defaults() -> dict[str, Any]:
-    """Every parameter at its schema default."""
+    """Every parameter at its default, the one its dataclass field declares."""
     return {f.name: f.default for f in SCHEMA}
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    """Time stepping and initial state of a run."""
-
-    dt: float
-    control_period: float
-    initial_amplitude: float = 0.0
-    initial_wavenumber: float = 0.0
-
-    def __post_init__(self) -> None:
-        require_positive('dt', self.dt)
-        require_positive('control_period', self.control_period)
-        require_finite('initial.amplitude', self.initial_amplitude)
-        require_finite('initial.wavenumber', self.initial_wavenumber)
-        ratio = self.control_period / self.dt
-        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ParameterError('control_period', f'must be a whole multiple of dt = {self.dt}',
-                                 self.control_period)
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> 'SimSettings':
-        """Build from schema values."""
-        return cls(values['dt'], values['control_period'], values['initial.amplitude'],
-                   values['initial.wavenumber'])
-
-    @property
-    def steps_per_tick(self) -> int:
-        """Physics steps per control period."""
-        return round(self.control_period / self.dt)
-
-    def initial_state(self, grid: Grid) -> ArmState:
-        """Build q(0, s) = A cos(k s), q_t(0, s) = 0."""
-        q0 = self.initial_amplitude * np.cos(self.initial_wavenumber * grid.s)
-        return ArmState(q0, np.zeros(grid.nodes))

@@ -16,10 +16,11 @@ from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.stability import Certificate, live_gain_conditions
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.params import FIELDS
 from hyperarm_sim.physics.model import ArmModel
 
-LAW_PARAMETERS = ('k1', 'k2', 'tau_d', 'desired.amplitude', 'desired.wavenumber')
-"""The controller's parameters that make a new law when they change."""
+LAW_PARAMETERS = tuple(name for name in PDLaw.PARAMETERS if FIELDS[name].live)
+"""The controller's parameters that make a new law when they change: the law's live ones."""
 
 Report = tuple[str, str, dict[str, Any]]
 

@@ -7,45 +7,25 @@ The boundary PD law (3.3).
 
 clipped to the actuator limit. The law is affine in the state, so it is built once as a
 :class:`LinearFeedback`, which both the compiled stepper and the controller node evaluate.
+Its settings, :class:`PDGains` and :class:`DesiredShape`, are defined with the parameter
+schema in :mod:`hyperarm_sim.settings`.
 """
 
-from dataclasses import dataclass
-import math
 from typing import Any, Mapping
 
-from hyperarm_control.law.desired import DesiredShape
 from hyperarm_control.law.output import OutputFunctional
-from hyperarm_sim.errors import ParameterError, require_finite
+from hyperarm_sim.config import parameter_names
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.feedback import LinearFeedback
+from hyperarm_sim.settings import DesiredShape, PDGains
 import numpy as np
-
-
-@dataclass(frozen=True)
-class PDGains:
-    """Controller settings of (3.3)."""
-
-    k1: float = 18.0
-    """Proportional gain on e [N m / (rad m)]."""
-    k2: float = 2.0
-    """Derivative gain on e_dot [N m s / (rad m)]."""
-    tau_d: float = -3.8
-    """Feed-forward tip moment tau^d [N m]."""
-    tau_limit: float = math.inf
-    """Actuator limit |tau| <= tau_limit [N m]."""
-
-    def __post_init__(self) -> None:
-        for name in ('k1', 'k2', 'tau_d'):
-            object.__setattr__(self, name, require_finite(name, getattr(self, name)))
-        limit = float(self.tau_limit) if isinstance(self.tau_limit, (int, float)) \
-            and not isinstance(self.tau_limit, bool) else self.tau_limit
-        if not (isinstance(limit, float) and limit > 0.0):
-            raise ParameterError('tau_limit', 'must be > 0 (.inf for none)', self.tau_limit)
-        object.__setattr__(self, 'tau_limit', limit)
 
 
 class PDLaw:
     """(3.3) for one arm, grid, desired shape and gain set."""
+
+    PARAMETERS = parameter_names(PDGains) + parameter_names(DesiredShape)
+    """The schema parameters a law is built from (its gains and q_d): the law's one list."""
 
     def __init__(self, arm: ArmParams, output: OutputFunctional, desired: DesiredShape,
                  gains: PDGains) -> None:
@@ -65,10 +45,8 @@ class PDLaw:
     @classmethod
     def from_values(cls, arm: ArmParams, output: OutputFunctional,
                     values: Mapping[str, Any]) -> 'PDLaw':
-        """Build the law from schema values (k1, k2, tau_d, tau_limit, desired.*)."""
-        desired = DesiredShape(values['desired.amplitude'], values['desired.wavenumber'])
-        gains = PDGains(values['k1'], values['k2'], values['tau_d'], values['tau_limit'])
-        return cls(arm, output, desired, gains)
+        """Build the law from schema values: those of :data:`PARAMETERS`."""
+        return cls(arm, output, DesiredShape.from_values(values), PDGains.from_values(values))
 
     def error(self, q: np.ndarray) -> np.ndarray:
         """Return e = int w (q - q_d) ds (3.8), along the last axis."""

@@ -6,15 +6,21 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Iterable, Mapping
 
-from hyperarm_control.law.desired import DesiredShape
 from hyperarm_control.law.output import OutputFunctional
-from hyperarm_control.law.pd_law import PDGains, PDLaw
-from hyperarm_sim.params import (arm_params, coerce, defaults, parse_override, read_params_file,
-                                 resolve_preset, SimSettings)
+from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_sim.params import (coerce, defaults, parse_override, read_params_file,
+                                 resolve_preset)
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
+from hyperarm_sim.settings import DesiredShape, GridSettings, PDGains, SimSettings
+
+
+def _changes(changes: Mapping[str, Any]) -> dict[str, Any]:
+    """Return keyword changes as schema values: '__' stands for '.', values coerced."""
+    names = {key: key.replace('__', '.') for key in changes}
+    return {names[key]: coerce(names[key], value) for key, value in changes.items()}
 
 
 @dataclass(frozen=True)
@@ -40,27 +46,21 @@ class Preset:
     @classmethod
     def defaults(cls, **changes: Any) -> 'Preset':
         """Build the schema defaults with ``changes`` (dotted names with '__' for '.')."""
-        values = defaults()
-        values.update({k.replace('__', '.'): coerce(k.replace('__', '.'), v)
-                       for k, v in changes.items()})
-        return cls(values)
+        return cls(defaults() | _changes(changes))
 
     def replace(self, **changes: Any) -> 'Preset':
         """Return a copy with ``changes`` (as in :meth:`defaults`)."""
-        values = dict(self.values)
-        values.update({k.replace('__', '.'): coerce(k.replace('__', '.'), v)
-                       for k, v in changes.items()})
-        return Preset(values, self.source)
+        return Preset(dict(self.values) | _changes(changes), self.source)
 
     @cached_property
     def arm(self) -> ArmParams:
         """Arm constants."""
-        return arm_params(self.values)
+        return ArmParams.from_values(self.values)
 
     @cached_property
     def grid(self) -> Grid:
         """Grid of the semi-discretisation."""
-        return Grid(self.arm.length, self.values['grid.nodes'])
+        return GridSettings.from_values(self.values).grid(self.arm.length)
 
     @cached_property
     def model(self) -> ArmModel:

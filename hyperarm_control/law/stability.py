@@ -45,6 +45,34 @@ class Condition:
                 'margin': self.margin}
 
 
+def k1_margin(model: ArmModel, law: PDLaw, lam: float, eta: float | None = None) -> float:
+    """
+    Return k1 - (c - lam EI) - eta, the margin of each condition on k1 [N m/(rad m)].
+
+    ``lam`` is the paper's lambda in (3.4), the grid's lambda_h in the exact error dynamics
+    and 0 in Remark 2's (3.22); ``eta`` is the model's gravity bound unless given.
+    """
+    eta = model.gravity.eta if eta is None else eta
+    return law.gains.k1 - model.arm.net_elastic(lam) - eta
+
+
+def k2_margin(model: ArmModel, law: PDLaw, ratio: float) -> float:
+    """Return k2 - ((gamma/beta) I_rho - b), the margin of (3.5) at ``ratio`` = gamma/beta."""
+    return law.gains.k2 - (ratio * model.arm.inertia_density - model.arm.damping)
+
+
+def gain_signs(law: PDLaw) -> list[Condition]:
+    """List k1 > 0 and k2 > 0, with which every set of gain conditions begins."""
+    return [Condition('k1_positive', 'k1 > 0', law.gains.k1),
+            Condition('k2_positive', 'k2 > 0', law.gains.k2)]
+
+
+def theorem1_k1(model: ArmModel, law: PDLaw) -> Condition:
+    """Return Theorem 1's (3.4), with the paper's lambda."""
+    return Condition('theorem1_k1', '(3.4) k1 > (c - lambda EI) + eta',
+                     k1_margin(model, law, law.output.lam_continuous))
+
+
 @dataclass(frozen=True)
 class LyapunovWeights:
     """alpha, beta, gamma of (3.13)."""
@@ -63,11 +91,11 @@ def _paper_margins(model: ArmModel, law: PDLaw, alpha, beta, gamma) -> dict:
     """
     arm, k1, k2 = model.arm, law.gains.k1, law.gains.k2
     lam = law.output.lam_continuous  # the paper's lambda
-    c_hat = arm.elastic - lam * arm.bending_stiffness
+    c_hat = arm.net_elastic(lam)
     inertia, b, eta = arm.inertia_density, arm.damping, model.gravity.eta
     ratio = gamma / beta
     margins = {
-        '3.5': (k2 - (ratio * inertia - b), abs(k2) + ratio * inertia + abs(b)),
+        '3.5': (k2_margin(model, law, ratio), abs(k2) + ratio * inertia + abs(b)),
         '3.6a': (alpha - gamma * inertia / 4.0, alpha + gamma * inertia / 4.0),
         '3.6b': (beta - gamma, beta + gamma),
         '3.7': (alpha + c_hat - gamma * b - beta * k1 - gamma * k2 + beta * eta,
@@ -78,7 +106,7 @@ def _paper_margins(model: ArmModel, law: PDLaw, alpha, beta, gamma) -> dict:
     # It is negative definite on |e|, |e'| >= 0 iff P > 0, Q > 0 and max(X, 0)^2 < 4 P Q.
     cross = alpha + c_hat - lam * b - beta * k1 - gamma * k2 + beta * eta
     p = beta * b - gamma * inertia + beta * k2
-    q = gamma * (k1 - c_hat - eta)
+    q = gamma * k1_margin(model, law, lam)
     definite = np.where((p > 0) & (q > 0), 4.0 * p * q - np.maximum(cross, 0.0) ** 2,
                         np.minimum(p, q))
     margins['3.17'] = (definite, np.where((p > 0) & (q > 0), 4.0 * p * q + cross**2,
@@ -114,10 +142,7 @@ def _search_weights(model: ArmModel, law: PDLaw, keys: tuple[str, ...]) -> Lyapu
 
 def paper_conditions(model: ArmModel, law: PDLaw) -> tuple[list[Condition], LyapunovWeights]:
     """Theorem 1 (3.4)-(3.7) and Remark 2 as printed, at the best alpha, beta, gamma."""
-    arm, k1, k2 = model.arm, law.gains.k1, law.gains.k2
-    lam = law.output.lam_continuous
-    c_hat = arm.elastic - lam * arm.bending_stiffness
-    eta = model.gravity.eta
+    arm, k2 = model.arm, law.gains.k2
     stated = ('3.5', '3.6a', '3.6b', '3.7')
     # The proof also needs (3.17) negative definite, which (3.7) works against. Prefer
     # weights that satisfy both; if none exist, report the best for (3.5)-(3.7) alone.
@@ -130,10 +155,8 @@ def paper_conditions(model: ArmModel, law: PDLaw) -> tuple[list[Condition], Lyap
         proof_margin = float(found['3.17'][0] / found['3.17'][1])
     m = {k: float(v[0]) for k, v in found.items()}
     ratio = weights.gamma / weights.beta
-    conditions = [
-        Condition('k1_positive', 'k1 > 0', k1),
-        Condition('k2_positive', 'k2 > 0', k2),
-        Condition('theorem1_k1', '(3.4) k1 > (c - lambda EI) + eta', k1 - c_hat - eta),
+    conditions = gain_signs(law) + [
+        theorem1_k1(model, law),
         Condition('theorem1_k2', '(3.5) k2 > (gamma/beta) I_rho - b', float(m['3.5'])),
         Condition('theorem1_alpha', '(3.6) alpha > gamma I_rho / 4', float(m['3.6a'])),
         Condition('theorem1_beta', '(3.6) beta > gamma', float(m['3.6b'])),
@@ -144,7 +167,7 @@ def paper_conditions(model: ArmModel, law: PDLaw) -> tuple[list[Condition], Lyap
                   '(3.17) negative definite with (3.5)-(3.7) for some alpha, beta, gamma'
                   ' (relative margin)',
                   proof_margin),
-        Condition('remark2_k1', '(3.22) k1 > c + eta', k1 - arm.elastic - eta),
+        Condition('remark2_k1', '(3.22) k1 > c + eta', k1_margin(model, law, 0.0)),
         Condition('remark2_k2', '(3.23) k2 > (gamma/beta) I_rho',
                   k2 - ratio * arm.inertia_density),
     ]
@@ -181,8 +204,7 @@ def error_dynamics(model: ArmModel, law: PDLaw) -> ErrorDynamics:
     """Return the exact second-order dynamics of e; gravity enters as its bound eta."""
     arm = model.arm
     damping = arm.damping + law.gains.k2
-    stiffness = (law.gains.k1 - arm.elastic + law.output.lam * arm.bending_stiffness
-                 - model.gravity.eta)
+    stiffness = k1_margin(model, law, law.output.lam)
     roots = np.roots([arm.inertia_density, damping, stiffness]).astype(complex)
     pair = (complex(roots[0]), complex(roots[-1]))
     return ErrorDynamics(float(damping), float(stiffness), pair)
@@ -212,14 +234,13 @@ def desired_equilibrium(model: ArmModel, law: PDLaw) -> EquilibriumCheck:
     """Residual of q_d under tau_d, and the steady output error it predicts."""
     arm, grid, q_d = model.arm, model.grid, law.q_desired
     shape = law.desired
-    kd = shape.wavenumber
-    interior = ((arm.elastic - arm.bending_stiffness * kd**2) * q_d
-                - model.gravity.load(q_d))[1:-1]
+    # EI q_d'' + c q_d = (c - k^2 EI) q_d, for q_d'' = -k^2 q_d
+    interior = (arm.net_elastic(shape.lam) * q_d - model.gravity.load(q_d))[1:-1]
     interior_l2 = float(np.sqrt(np.sum(grid.weights[1:-1] * interior**2)))
     tip = law.gains.tau_d - shape.tip_moment(arm.bending_stiffness, arm.length)
     acc = model.acceleration(q_d, np.zeros_like(q_d), law.gains.tau_d)
     projection = float(arm.inertia_density * law.output(acc))
-    stiffness = law.gains.k1 - arm.elastic + law.output.lam * arm.bending_stiffness
+    stiffness = k1_margin(model, law, law.output.lam, eta=0.0)
     predicted = projection / stiffness if stiffness != 0.0 else math.copysign(math.inf,
                                                                               projection)
     try:
@@ -308,12 +329,8 @@ def live_gain_conditions(model: ArmModel, law: PDLaw) -> list[Condition]:
     plus the exact conditions of the error dynamics. Each costs microseconds, so the
     parameter callback can check them without stalling the control loop.
     """
-    arm, k1, k2 = model.arm, law.gains.k1, law.gains.k2
-    c_hat = arm.elastic - law.output.lam_continuous * arm.bending_stiffness
-    return [
-        Condition('k1_positive', 'k1 > 0', k1),
-        Condition('k2_positive', 'k2 > 0', k2),
-        Condition('theorem1_k1', '(3.4) k1 > (c - lambda EI) + eta',
-                  k1 - c_hat - model.gravity.eta),
-        Condition('theorem1_k2', '(3.5) k2 > -b (gamma/beta -> 0)', k2 + arm.damping),
+    return gain_signs(law) + [
+        theorem1_k1(model, law),
+        Condition('theorem1_k2', '(3.5) k2 > -b (gamma/beta -> 0)',
+                  k2_margin(model, law, 0.0)),
     ] + error_dynamics(model, law).conditions()

@@ -17,10 +17,11 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Any, Callable, Mapping, Protocol
 
-from hyperarm_sim.errors import ParameterError, require_finite
+from hyperarm_sim.config import from_values, param, Settings
+from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.loop.loop_stats import LoopStats
-from hyperarm_sim.params import SimSettings
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
+from hyperarm_sim.settings import SECTION4_TAU_D, SimSettings, tau_limit_param
 
 MAX_CATCH_UP_S = 1.0
 """Free run steps at most this much simulated time in one deadline; more is dropped."""
@@ -58,61 +59,53 @@ class SimOutputs(Protocol):
 
 
 @dataclass(frozen=True)
-class LoopSettings:
+class LoopSettings(Settings):
     """How the loop runs; the live ones change through :class:`SimLoop`'s setters."""
 
     period_ns: int
     """Control period [ns]: one tick of the stepper, one state in lockstep."""
-    lockstep: bool = False
-    tau_limit: float = math.inf
-    """Actuator limit |tau| [N m], applied to every moment, the safe one included."""
-    safe_moment: float = 0.0
-    """Tip moment held while commands are stale [N m] (live)."""
-    command_timeout: float = 0.1
-    """Age [s] beyond which a command is stale; lockstep re-sends after it (live)."""
-    stop_after: float = 0.0
-    """Simulated time [s] at which stepping stops; 0 runs forever (live)."""
-    wait_for_subscribers: int = 0
-    """State readers needed before the first state goes out."""
-    wait_for_all_readers: bool = False
-    """Hold the start until every output has a reader: a recorder records from the start."""
-    start_on_answer: bool = False
-    """Free run: offer the initial state until a command answers it, then start the clock."""
+    lockstep: bool = param(False, 'advance one control period per answered state, and own '
+                           '/clock')
+    tau_limit: float = tau_limit_param()
+    """Applied to every moment, the safe one included."""
+    safe_moment: float = param(SECTION4_TAU_D, 'tip moment held while commands are stale '
+                               '[N m]; presets set it to tau_d', live=True)
+    command_timeout: float = param(0.1, 'a command older than this [s] is stale: hold '
+                                   'safe_moment instead; lockstep sends the state again',
+                                   live=True, low=1e-3, high=60.0, above=0.0)
+    stop_after: float = param(0.0, 'stop stepping at this simulated time [s]; 0 runs forever',
+                              live=True, low=0.0, high=1e9, at_least=0.0)
+    wait_for_subscribers: int = param(0, 'hold the initial state, unpublished, until '
+                                      '/hyperarm/state has this many subscribers (the '
+                                      'controller, a recorder); lockstep waits for at least one',
+                                      at_least=0)
+    wait_for_all_readers: bool = param(False, 'hold the initial state, unpublished, until '
+                                       'every topic the simulator publishes has a reader (a '
+                                       'recorder), so that a bag begins with the first state')
+    start_on_answer: bool = param(False, 'free run: once the subscribers are there, offer the '
+                                  'initial state every 10 ms until a command answers it, and '
+                                  'start the clock only then')
     backbone_every: int = 1
     """Ticks between backbones."""
 
     def __post_init__(self) -> None:
-        for name in ('period_ns', 'wait_for_subscribers', 'backbone_every'):
+        for name in ('period_ns', 'backbone_every'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ParameterError(name, 'must be an integer', value)
         if self.period_ns <= 0:
             raise ParameterError('control_period', 'must be > 0', self.period_ns * 1e-9)
-        if self.wait_for_subscribers < 0:
-            raise ParameterError('wait_for_subscribers', 'must be >= 0',
-                                 self.wait_for_subscribers)
         if self.backbone_every < 1:
             raise ParameterError('backbone_period', 'must be at least one control period',
                                  self.backbone_every)
-        if not self.tau_limit > 0.0:  # NaN fails too
-            raise ParameterError('tau_limit', 'must be > 0 (.inf for none)', self.tau_limit)
-        require_finite('safe_moment', self.safe_moment)
-        if not require_finite('command_timeout', self.command_timeout) > 0.0:
-            raise ParameterError('command_timeout', 'must be > 0', self.command_timeout)
-        if not require_finite('stop_after', self.stop_after) >= 0.0:
-            raise ParameterError('stop_after', 'must be >= 0', self.stop_after)
+        super().__post_init__()
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'LoopSettings':
         """Build from schema values (:mod:`hyperarm_sim.params`)."""
         period = values['control_period']
-        return cls(period_ns=round(period * 1e9), lockstep=values['lockstep'],
-                   tau_limit=values['tau_limit'], safe_moment=values['safe_moment'],
-                   command_timeout=values['command_timeout'], stop_after=values['stop_after'],
-                   wait_for_subscribers=values['wait_for_subscribers'],
-                   wait_for_all_readers=values['wait_for_all_readers'],
-                   start_on_answer=values['start_on_answer'],
-                   backbone_every=max(1, round(values['backbone_period'] / period)))
+        return from_values(cls, values, period_ns=round(period * 1e9),
+                           backbone_every=max(1, round(values['backbone_period'] / period)))
 
     @property
     def readers_needed(self) -> int:

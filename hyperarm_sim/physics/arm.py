@@ -4,43 +4,29 @@
 
 from dataclasses import dataclass
 import math
+from typing import ClassVar
 
-from hyperarm_sim.errors import ParameterError, require_finite, require_positive
+from hyperarm_sim.config import param, Settings
 from hyperarm_sim.physics.gravity import GRAVITY_MODELS
 
 
 @dataclass(frozen=True)
-class ArmParams:
+class ArmParams(Settings):
     """Constants of the planar continuum arm (SI units, per unit arc length where noted)."""
 
-    length: float = 1.0
-    """l, arm length [m]."""
-    inertia_density: float = 1.0
-    """I_rho, rotational inertia density [kg m]."""
-    bending_stiffness: float = 1.5
-    """EI, bending stiffness [N m^2]."""
-    damping: float = 0.5
-    """b, equivalent damping [N m s / rad per m]; the paper's Section 4 uses -0.5."""
-    elastic: float = 15.0
-    """c, elastic (destabilising when > 0) coefficient [N m / rad per m]."""
-    rho_g: float = 0.0
-    """rho g, gravity load density [N m per m^2]; eta = rho_g * length bounds h, (2.4)."""
-    gravity_model: str = 'none'
-    """Name of the gravity model h(q): 'none' or 'sine'."""
+    PREFIX: ClassVar[str] = 'arm.'
 
-    def __post_init__(self) -> None:
-        for name in ('length', 'inertia_density', 'bending_stiffness'):
-            object.__setattr__(self, name, require_positive(f'arm.{name}', getattr(self, name)))
-        for name in ('damping', 'elastic'):
-            object.__setattr__(self, name, require_finite(f'arm.{name}', getattr(self, name)))
-        rho_g = require_finite('arm.rho_g', self.rho_g)
-        if rho_g < 0.0:
-            raise ParameterError('arm.rho_g', 'must be >= 0', self.rho_g)
-        object.__setattr__(self, 'rho_g', rho_g)
-        if self.gravity_model not in GRAVITY_MODELS:
-            known = ', '.join(sorted(GRAVITY_MODELS))
-            raise ParameterError('arm.gravity_model', f'must be one of {known}',
-                                 self.gravity_model)
+    length: float = param(1.0, 'arm length l [m]', above=0.0)
+    inertia_density: float = param(1.0, 'rotational inertia density I_rho [kg m]', above=0.0)
+    bending_stiffness: float = param(1.5, 'bending stiffness EI [N m^2]', above=0.0)
+    damping: float = param(0.5, 'equivalent damping b [N m s/rad per m]; Section 4 of the '
+                           'paper uses -0.5, which feeds energy in')
+    elastic: float = param(15.0, 'elastic coefficient c [N m/rad per m]; destabilising when '
+                           '> 0')
+    rho_g: float = param(0.0, 'gravity load density rho g [N/m]; eta = rho_g l bounds h, '
+                         '(2.4)', at_least=0.0)
+    gravity_model: str = param('none', "gravity model h(q): 'none', or 'sine' for "
+                               'h = rho_g (l - s) sin q', choices=tuple(sorted(GRAVITY_MODELS)))
 
     @property
     def eta(self) -> float:
@@ -51,3 +37,12 @@ class ArmParams:
     def wave_speed(self) -> float:
         """sqrt(EI / I_rho) [m/s], the speed of bending waves; sets the CFL limit."""
         return math.sqrt(self.bending_stiffness / self.inertia_density)
+
+    def net_elastic(self, lam: float) -> float:
+        """
+        Return c - lam EI [N m/rad per m]: the elastic term left on a shape with q_ss = -lam q.
+
+        The one place this difference is taken: the gain conditions use it with the output's
+        lambda, the equilibrium check of q_d = A cos(k s) with lam = k^2.
+        """
+        return self.elastic - lam * self.bending_stiffness
