@@ -89,9 +89,8 @@ LOOP_QOS = QosSpec(depth=10, reliable=False)
 State, moment and command, and every subscription to them: sensor-style best effort.
 
 A best-effort reader matches any writer, and a lost state costs one period instead of a
-retransmission that arrives too late to matter (docs/ARCHITECTURE.md has the measurement).
-``ros2 topic echo`` and rosbag2 adapt to it; a default (reliable) subscription does not
-match it.
+retransmission that would arrive too late to matter. ``ros2 topic echo`` and rosbag2 adapt
+to it; a default (reliable) subscription does not match it.
 """
 
 LOCKSTEP_QOS = QosSpec(depth=1000, reliable=True, transient_local=True)

@@ -29,6 +29,7 @@ def generate_launch_description() -> LaunchDescription:
     params = LaunchConfiguration('params_file')
     lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
     namespace = LaunchConfiguration('namespace')
+    record = ParameterValue(LaunchConfiguration('record'), value_type=bool)
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(share, 'params', 'stable.yaml'),
@@ -52,7 +53,11 @@ def generate_launch_description() -> LaunchDescription:
              condition=IfCondition(LaunchConfiguration('record'))),
         Node(package='hyperarm', executable='sim_node', name='hyperarm_sim',
              namespace=namespace,
-             parameters=[params, {'lockstep': lockstep}], output='screen'),
+             # The run starts at the controller's first answer, and with a recorder only once
+             # it follows every topic, so that the bag begins with the first state.
+             parameters=[params, {'lockstep': lockstep, 'start_on_answer': True,
+                                  'wait_for_subscribers': 1,
+                                  'wait_for_all_readers': record}], output='screen'),
         Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',
              namespace=namespace,
              parameters=[params], output='screen'),

@@ -97,6 +97,17 @@ def test_a_recorded_run_reads_back_the_same_with_rosbags(lockstep_bag):
                for c in summary.channels.values())
 
 
+def test_a_recorded_bag_is_in_log_time_order_with_chunks_that_do_not_overlap(lockstep_bag):
+    """What ``mcap doctor --strict-message-order`` checks, with mcap's own reader."""
+    with next(lockstep_bag.glob('*.mcap')).open('rb') as stream:
+        reader = make_reader(stream)
+        log_times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
+        chunks = sorted(reader.get_summary().chunk_indexes, key=lambda c: c.message_start_time)
+    assert len(log_times) > 4 * 3000 and len(chunks) > 1
+    assert all(a <= b for a, b in zip(log_times, log_times[1:]))
+    assert all(a.message_end_time <= b.message_start_time for a, b in zip(chunks, chunks[1:]))
+
+
 def test_analyze_of_a_lockstep_bag_equals_the_offline_run(analysed):
     offline = run_closed_loop(Preset.load('stable'), DURATION).result
     assert offline.t.size == analysed['states']  # every tick, on both sides

@@ -6,9 +6,9 @@ Read a recorded run back from its MCAP file(s), with the mcap libraries only.
 One sequential pass with :class:`mcap.stream_reader.StreamReader` reads a complete bag and
 the readable prefix of one whose recorder was killed alike; the index records, which such a
 pass never uses, are passed over by their length. Chunks are decompressed and
-CRC-checked by the mcap library; their message records are walked here with ``struct``,
+CRC-checked by the mcap library; their message records are walked here in compiled code,
 because building one record object per message costs more than everything else together
-(about 15 us against 2 us, bench/bench_bag.py). The 1 kHz topics (state, command, applied
+(bench/bench_bag.py compares the two). The 1 kHz topics (state, command, applied
 moment) are decoded column-wise (:mod:`hyperarm_sim.wire.cdr_columns`); the rest, and any
 message off the common layout, with mcap-ros2-support's decoder.
 """
@@ -353,7 +353,7 @@ def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],
 INFLATE_THREADS = 2
 INFLATE_AHEAD = 4
 """Chunks decompressed ahead, on other threads (zstd and crc32 release the GIL), while the
-one before is decoded: on this 2-core machine decompression is a third of a read."""
+one before is decoded: decompression is a large part of a read."""
 
 
 def inflate(chunk: Chunk) -> np.ndarray:

@@ -284,10 +284,13 @@ def recover_bag(directory: Path) -> Recovery:
     """
     Rewrite a bag whose writer was killed into a complete one, keeping every readable record.
 
-    The original MCAP file is kept beside it as ``*.mcap.truncated``. A bag that is already
-    complete is left alone (Recovery.error is empty and nothing is rewritten).
+    ``directory`` may also be the bag's MCAP file. The original MCAP file is kept beside it
+    as ``*.mcap.truncated``. A bag that is already complete is left alone (Recovery.error is
+    empty and nothing is rewritten).
     """
     directory = Path(directory)
+    if directory.is_file():
+        directory = directory.parent
     files = sorted(directory.glob('*.mcap'))
     if len(files) != 1:
         raise BagWriteError(f'{directory}: expected one .mcap file, found {len(files)}')

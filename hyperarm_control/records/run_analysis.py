@@ -31,7 +31,6 @@ import numpy as np
 ANALYSED_FIELDS = {STATE_TOPIC: {'position', 'velocity'}}
 """What the analysis decodes of a bag's stamped topics (read_bag's ``fields``): not effort."""
 
-LAW_FIELDS = ('k1', 'k2', 'tau_d', 'tau_limit', 'desired.amplitude', 'desired.wavenumber')
 DECAY_WINDOW = (0.02, 0.5)
 """The decay rate is fitted where the envelope of |e - e_final| lies in this fraction of its
 largest value: past the first transient, above the tail where e_final's own error shows."""
@@ -195,7 +194,7 @@ def _law_segments(preset: Preset, changes: list[ParameterChange]
     values = dict(preset.values)
     segments = [(-math.inf, preset.law)]
     for change in changes:
-        if change.name in LAW_FIELDS:
+        if change.name in PDLaw.PARAMETERS:
             values[change.name] = coerce(change.name, change.value)
             segments.append((change.t, PDLaw.from_values(preset.arm, preset.output, values)))
     return segments
@@ -210,7 +209,8 @@ def analyse(record: RunRecord) -> dict[str, Any]:
     if record.q.ndim != 2 or record.q.shape[1] != preset.grid.nodes:
         raise AnalysisError(f'states have {record.q.shape[-1]} nodes but the run parameters '
                             f'say grid.nodes = {preset.grid.nodes}')
-    order = np.argsort(record.state_stamp_ns, kind='stable')
+    # A lockstep state sent again after command_timeout is the same state: keep its first copy.
+    _, order = np.unique(record.state_stamp_ns, return_index=True)
     stamps = record.state_stamp_ns[order]
     q, v, log_ns = record.q[order], record.v[order], record.state_log_ns[order]
     sent_ns = record.state_publish_ns[order]

@@ -12,59 +12,33 @@ so a bag describes its own run. Chunks are flushed every ``flush_period``; SIGIN
 finalise the bag. The bag format itself is :mod:`hyperarm_control.records.bag_writer` (ROS-free).
 
 The recorded topics are served by a loop thread of their own
-(:mod:`hyperarm_sim.ros.loop_thread`): through the executor each message cost about 0.15 ms, and
-a lockstep run of 2000 states/s with its commands, moments and clock outran the recorder
-by more than the simulator's 1000-state history. Discovery, parameter clients and the flush
-timer stay on the executor; a lock keeps them and the loop off the bag at the same time.
+(:mod:`hyperarm_sim.ros.loop_thread`), raw: through the node's executor, a lockstep run of
+2000 states/s with its commands, moments and clock outran the recorder by more than the
+simulator's 1000-state history. The bag writer puts the messages in log-time order.
+Discovery, parameter clients and the flush timer stay on the executor; a lock keeps them
+and the loop off the bag at the same time.
 """
 
 from datetime import datetime
-import importlib
 import sys
 import threading
 from typing import Any
 
 from hyperarm_control.records.bag_writer import BagWriteError, BagWriter
+from hyperarm_control.records.sequence_gaps import SequenceGaps
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (CONTROLLER_NODE, join_namespace, RECORDED_TOPICS,
                                     RECORDER_NODE, SIM_NODE)
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.node_support import adapted_qos, run_node
+from hyperarm_sim.ros.node_support import adapted_qos, message_class, qos_dict, run_node
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
 
 DEFAULT_PARAMETER_NODES = [SIM_NODE, CONTROLLER_NODE]
 DISCOVERY_PERIOD_S = 0.05
-
-
-def qos_dict(qos: QoSProfile) -> dict[str, Any]:
-    """Describe an offered QoS profile as rosbag2 9 does in its metadata."""
-    def duration(d: Duration) -> dict[str, int]:
-        ns = d.nanoseconds
-        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
-    return {
-        'history': HistoryPolicy(qos.history).name.lower(),
-        'depth': qos.depth,
-        'reliability': ReliabilityPolicy(qos.reliability).name.lower(),
-        'durability': DurabilityPolicy(qos.durability).name.lower(),
-        'deadline': duration(qos.deadline),
-        'lifespan': duration(qos.lifespan),
-        'liveliness': LivelinessPolicy(qos.liveliness).name.lower(),
-        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
-        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
-    }
-
-
-def message_class(msg_type: str):
-    """Import the Python class of ``pkg/msg/Type``."""
-    package, _, name = msg_type.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 class RecorderNode(Node):
@@ -102,9 +76,7 @@ class RecorderNode(Node):
         self._bag_lock = threading.Lock()
         self.loop = LoopThread(self)
         self._readers: dict[str, Any] = {}
-        self._last_sequence: dict[str, int] = {}
-        self._writer_count: dict[str, int] = {}
-        self._gaps: dict[str, int] = {}
+        self.sequence_gaps = SequenceGaps()
         self._asked: set[str] = set()
         self._parameter_clients: list = []
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
@@ -120,16 +92,9 @@ class RecorderNode(Node):
             raise ParameterError(name, str(err)) from None
 
     # --- discovery -----------------------------------------------------------------------
-    @property
-    def sequence_gaps(self) -> int:
-        """Messages lost between a single writer and the recorder, from sequence numbers."""
-        return sum(self._gaps.values())
-
     def _discover(self) -> None:
-        for topic, count in self._writer_count.items():
-            if count == 1 and self.count_publishers(topic) > 1:
-                self._writer_count[topic] = 2  # sequences interleave: no gap count for it
-                self._gaps.pop(topic, None)
+        for topic in self._readers:
+            self.sequence_gaps.writers(topic, self.count_publishers(topic))
         types = dict(self.get_topic_names_and_types())
         for topic in self.topics:
             if topic in self._readers or topic not in types:
@@ -156,7 +121,7 @@ class RecorderNode(Node):
             self.get_logger().error(f'cannot record {topic} ({msg_type}): {err}')
             self._readers[topic] = None
             return
-        self._writer_count[topic] = len(publishers)
+        self.sequence_gaps.writers(topic, len(publishers))
 
         def on_message(data: bytes, info: dict) -> None:
             self._write(topic, data, info)
@@ -167,11 +132,7 @@ class RecorderNode(Node):
 
     def _write(self, topic: str, data: bytes, info: dict) -> None:
         sequence = info.get('publication_sequence_number') or 0
-        if self._writer_count[topic] == 1 and sequence:
-            last = self._last_sequence.get(topic)
-            if last is not None and sequence > last + 1:
-                self._gaps[topic] = self._gaps.get(topic, 0) + sequence - last - 1
-            self._last_sequence[topic] = sequence
+        self.sequence_gaps.received(topic, sequence)
         with self._bag_lock:
             self.bag.write(topic, data, info['received_timestamp'], info['source_timestamp'],
                            sequence)
@@ -206,14 +167,14 @@ class RecorderNode(Node):
         self.loop.stop()
         if not self.bag.closed:
             self.bag.add_metadata('hyperarm/recorder', {
-                'sequence_gaps': str(self.sequence_gaps),
+                'sequence_gaps': str(self.sequence_gaps.total),
                 'late_messages': str(self.bag.late_messages),
-                **{f'gaps:{name}': str(n) for name, n in self._gaps.items()},
+                **{f'gaps:{name}': str(n) for name, n in self.sequence_gaps.gaps.items()},
                 **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()}})
             self.bag.close()
             print(f'{self.NODE_NAME}: wrote {self.bag.message_count} messages on '
                   f'{len(self.bag.topics)} topics to {self.bag.directory} '
-                  f'({self.sequence_gaps} lost before the recorder)', file=sys.stderr)
+                  f'({self.sequence_gaps.total} lost before the recorder)', file=sys.stderr)
         super().destroy_node()
 
 

@@ -30,8 +30,8 @@ class LoopStats:
     Latency from state publish to command receipt, keyed by the state's stamp.
 
     Latencies go into a fixed histogram, not a list: the diagnostics ask for percentiles
-    every second, and sorting a list that grows by a thousand samples a second held the
-    interpreter lock against the control loop for 10 ms after one minute.
+    every second, and sorting a list that grows by a thousand samples a second would hold
+    the interpreter lock against the control loop longer the longer the run.
     """
 
     lost: int = 0

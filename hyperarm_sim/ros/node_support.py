@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """What the nodes need from ROS: schema parameters, QoS, lean publishers, and a main loop."""
 
+import importlib
 import signal
 import sys
 from typing import Any, Callable
@@ -13,13 +14,15 @@ from hyperarm_sim.interface import QosSpec
 from hyperarm_sim.params import coerce, Field, FIELDS, SCHEMA, SHARED
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 
 
 def fields_for(section: str) -> list[Field]:
@@ -185,3 +188,27 @@ def adapted_qos(offered: list[QoSProfile], depth: int = 1000) -> QoSProfile:
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def qos_dict(qos: QoSProfile) -> dict[str, Any]:
+    """Describe an offered QoS profile as rosbag2 9 does in its metadata."""
+    def duration(d: Duration) -> dict[str, int]:
+        ns = d.nanoseconds
+        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+    return {
+        'history': HistoryPolicy(qos.history).name.lower(),
+        'depth': qos.depth,
+        'reliability': ReliabilityPolicy(qos.reliability).name.lower(),
+        'durability': DurabilityPolicy(qos.durability).name.lower(),
+        'deadline': duration(qos.deadline),
+        'lifespan': duration(qos.lifespan),
+        'liveliness': LivelinessPolicy(qos.liveliness).name.lower(),
+        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
+    }
+
+
+def message_class(msg_type: str):
+    """Import the Python class of ``pkg/msg/Type``."""
+    package, _, name = msg_type.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
