@@ -87,6 +87,7 @@ def main() -> None:
     try:
         seen = run_loop(params, args.duration, False, bag, track=False, record=True)
         mcap = next(bag.glob('*.mcap'))
+        bag_mb = mcap.stat().st_size / 1e6
         drops = dropped_by_sequence(mcap)
         states = drops[STATE_TOPIC]['recorded']
         read_bag(bag)  # compiles the record walk on a cold cache
@@ -112,7 +113,7 @@ def main() -> None:
     report = {
         **machine(), 'preset': args.preset, 'duration_s': args.duration,
         'recorder': {'topics': drops, 'dropped': sum(d['dropped'] for d in drops.values()),
-                     'bag_mb': mcap.stat().st_size / 1e6 if mcap.exists() else None,
+                     'bag_mb': bag_mb,
                      'loop_latency_p99_ms': float(seen.sim_diagnostics['latency_p99_ms']),
                      'loop_lost_commands': int(seen.sim_diagnostics['lost_commands'])},
         'read': {'state_messages': states, 'read_bag_best_s': min(times),

@@ -11,7 +11,6 @@ parameter schema that every node shares is generated from them; the law that use
 """
 
 from dataclasses import dataclass, field
-import math
 from typing import Any, ClassVar
 
 from hyperarm_sim.config import param, Settings
@@ -114,11 +113,16 @@ class SimSettings(Settings):
         return ArmState(self.initial.sample(grid), np.zeros(grid.nodes))
 
 
+DEFAULT_TAU_LIMIT = 18.85
+"""EI kappa_max of the default (Section 4) arm: EI = 1.5 N m^2, kappa_max = 4 pi rad/m [N m]."""
+
+
 def tau_limit_param() -> Any:
     """Declare ``tau_limit``, which the controller's gains and the simulator's loop share."""
-    return param(math.inf, 'actuator limit |tau| [N m]; the controller clips its command, the '
-                 'simulator the moment it applies', sections=(CONTROLLER_NODE, SIM_NODE),
-                 above=0.0, finite=False)
+    return param(DEFAULT_TAU_LIMIT, 'actuator limit |tau| [N m], finite: the controller '
+                 'saturates its command at it, the simulator clips the moment it applies; the '
+                 'presets set EI kappa_max, the moment that bends the tip to the largest '
+                 'curvature kappa_max', sections=(CONTROLLER_NODE, SIM_NODE), above=0.0)
 
 
 @dataclass(frozen=True)

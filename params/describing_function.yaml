@@ -5,6 +5,8 @@
 # the describing-function gain h_G1 = 0.85 (3.27), not as a rho g, so gravity is off here.
 # Bending waves run at sqrt(EI / I_rho) = 34.6 m/s: the CFL limit at 101 nodes is 0.29 ms,
 # so the step is 0.25 ms, four per 1 ms control period.
+# tau_limit 15.08 N m is not in the paper: EI kappa_max = 1.2 x 4 pi, the moment that bends
+# the tip to kappa_max = 4 pi rad/m. The closed loop peaks at 10.93 N m, so it never acts.
 /**:
   ros__parameters:
     arm:
@@ -25,7 +27,7 @@
       amplitude: 0.0
       wavenumber: 0.0
     safe_moment: -3.8      # held when commands go stale: tau_d
-    tau_limit: .inf        # the moment the simulator applies is clipped to this
+    tau_limit: 15.08       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
 /**/hyperarm_controller:
   ros__parameters:
@@ -35,5 +37,5 @@
     desired:
       amplitude: 1.8
       wavenumber: 1.5
-    tau_limit: .inf
+    tau_limit: 15.08       # the same: both nodes enforce it
     enforce_gain_conditions: true

@@ -2,6 +2,10 @@
 # q_d(s) = 1.8 cos(1.5 s), tau_d = -3.8, k1 = 18, k2 = 2, q(0, s) = q_t(0, s) = 0.
 # The paper gives no rho g for Section 4, so gravity is off here.
 # `hyperarm certify paper_section4` shows this closed loop is NOT stable (docs/REPRODUCTION.md).
+#
+# tau_limit 18.85 N m is not in the paper, which states no actuator limit: EI kappa_max, the
+# moment that bends the tip to kappa_max = 4 pi rad/m. A bounded actuator does not save this
+# loop (the arm itself is unstable with b < 0): it diverges whatever the moment.
 /**:
   ros__parameters:
     arm:
@@ -22,7 +26,7 @@
       amplitude: 0.0       # q(0, s) = 0
       wavenumber: 0.0
     safe_moment: -3.8      # held when commands go stale: tau_d
-    tau_limit: .inf        # the moment the simulator applies is clipped to this
+    tau_limit: 18.85       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
 /**/hyperarm_controller:
   ros__parameters:
@@ -32,5 +36,5 @@
     desired:
       amplitude: 1.8
       wavenumber: 1.5
-    tau_limit: .inf        # the paper states no actuator limit
+    tau_limit: 18.85       # the same: both nodes enforce it
     enforce_gain_conditions: true

@@ -12,6 +12,12 @@
 #
 # tau_d stays -3.8, the paper's value. The stationary moment of q_d is EI q_d'(l) = -4.04,
 # so e settles at +0.0131 rad m instead of 0 (the certificate predicts it).
+#
+# tau_limit 18.85 N m, not in the paper (which states no actuator limit): the moment
+#               EI kappa_max that bends the tip to kappa_max = 4 pi rad/m, a full turn over
+#               its last 0.5 m. The certified run peaks at 11.55 N m (at t = 0), so the limit
+#               never acts on it and the certificate, a linearisation, still holds; any command
+#               beyond it is clipped, so no command can push the arm out of its envelope.
 /**:
   ros__parameters:
     arm:
@@ -32,7 +38,7 @@
       amplitude: 0.0
       wavenumber: 0.0
     safe_moment: -3.8      # held when commands go stale: tau_d
-    tau_limit: .inf        # the moment the simulator applies is clipped to this
+    tau_limit: 18.85       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
 /**/hyperarm_controller:
   ros__parameters:
@@ -42,5 +48,5 @@
     desired:
       amplitude: 1.8
       wavenumber: 1.5
-    tau_limit: .inf
+    tau_limit: 18.85       # the same: both nodes enforce it
     enforce_gain_conditions: true

@@ -35,6 +35,7 @@ def test_the_command_is_the_pd_law_3_3(stable, weights):
     step = ControllerStep(stable.model, stable.law, weights)
     arm, out, gains = stable.arm, stable.output, stable.gains
     q_d = stable.law.q_desired
+    saturated = 0
     for q, v in zip(*random_states(stable, 20)):
         answer = step.on_state(q, v, 0)
         assert isinstance(answer, Command)
@@ -42,16 +43,35 @@ def test_the_command_is_the_pd_law_3_3(stable, weights):
         e_dot = stable.grid.integrate(out.weight * v)
         expected = gains.tau_d - arm.bending_stiffness * out.base_slope * (q[0] - q_d[0]) \
             - gains.k1 * e - gains.k2 * e_dot
-        assert answer.tau == pytest.approx(expected, rel=1e-12, abs=1e-12)
+        limit = gains.tau_limit
+        assert answer.tau == pytest.approx(np.clip(expected, -limit, limit), rel=1e-12,
+                                           abs=1e-12)
         assert answer.tau == stable.law(q, v)
+        saturated += abs(expected) > limit
     assert (step.states, step.commands, step.rejected) == (20, 20, 0)
+    assert step.saturated == saturated
 
 
 def test_the_command_respects_the_controllers_actuator_limit(stable, weights):
     limited = stable.replace(tau_limit=1.0)
     step = ControllerStep(limited.model, limited.law, weights)
     taus = [step.on_state(q, v, 0).tau for q, v in zip(*random_states(limited, 20))]
-    assert max(abs(t) for t in taus) == 1.0
+    assert max(abs(t) for t in taus) == 1.0 and step.saturated > 0
+
+
+@pytest.mark.parametrize('size', [1e300, 1e307, 1.7e308, -1.7e308])
+def test_a_state_near_the_float_range_gets_a_bounded_command_or_a_reason(stable, weights, size):
+    step = ControllerStep(stable.model, stable.law, weights)
+    n = stable.model.nodes
+    for q, v in ((np.full(n, size), np.zeros(n)), (np.zeros(n), np.full(n, size)),
+                 (np.where(np.arange(n) % 2, size, -size), np.full(n, size))):
+        assert np.isfinite(q).all() and np.isfinite(v).all()
+        answer = step.on_state(q, v, 0)
+        if isinstance(answer, Command):
+            assert abs(answer.tau) <= stable.gains.tau_limit
+            assert answer.tracking is None or np.isfinite(answer.tracking).all()
+        else:
+            assert 'cannot answer' in answer.reason
 
 
 def test_bad_states_are_rejected_with_a_reason_and_get_no_command(stable, weights):

@@ -63,7 +63,8 @@ def predicted_error(preset: Preset, t: np.ndarray, e0: float, e_dot0: float) -> 
 
 
 def error_gap(name: str, dt: float, duration: float) -> tuple[float, float]:
-    preset = Preset.load(name, [f'dt={dt}', f'control_period={dt}'])
+    # The error dynamics of (3.3) assume no actuator limit: lift it far out of the way.
+    preset = Preset.load(name, [f'dt={dt}', f'control_period={dt}', 'tau_limit=1e12'])
     run = run_closed_loop(preset, duration)
     e = run.result.e
     gap = np.max(np.abs(predicted_error(preset, run.result.t, e[0], run.e_dot[0]) - e))

@@ -143,7 +143,7 @@ def test_the_dataclass_rules_raise_with_the_parameters_name():
         (lambda: GridSettings(nodes=3), 'grid.nodes: must be >= 5 (got 3)'),
         (lambda: InitialShape(amplitude=math.nan),
          'initial.amplitude: must be a finite real number (got nan)'),
-        (lambda: PDGains(tau_limit=0.0), 'tau_limit: must be > 0 (.inf for none) (got 0.0)'),
+        (lambda: PDGains(tau_limit=0.0), 'tau_limit: must be > 0 (got 0.0)'),
         (lambda: PDGains(k1=math.inf), 'k1: must be a finite real number (got inf)'),
         (lambda: SimSettings(dt=1e-3, control_period=1.5e-3),
          'control_period: must be a whole multiple of dt = 0.001 (got 0.0015)'),
@@ -158,9 +158,20 @@ def test_the_dataclass_rules_raise_with_the_parameters_name():
         assert str(err.value) == message
 
 
-def test_only_a_field_declared_unbounded_takes_inf():
-    assert coerce('tau_limit', math.inf) == math.inf
-    assert PDGains(tau_limit=math.inf).tau_limit == math.inf
+def test_the_actuator_limit_is_finite_and_positive_everywhere():
+    for bad in (math.inf, -math.inf, math.nan):
+        with pytest.raises(ParameterError, match='tau_limit: must be a finite number'):
+            coerce('tau_limit', bad)
+        with pytest.raises(ParameterError, match='tau_limit: must be a finite'):
+            PDGains(tau_limit=bad)
+    for bad in (0.0, -1.0):
+        with pytest.raises(ParameterError, match='tau_limit: must be > 0'):
+            PDGains(tau_limit=bad)
+    for name in ('stable', 'paper_section4', 'describing_function'):
+        preset = Preset.load(name)
+        limit = preset.values['tau_limit']
+        kappa_max = limit / preset.arm.bending_stiffness  # EI kappa_max, kappa_max = 4 pi
+        assert math.isfinite(limit) and kappa_max == pytest.approx(4 * math.pi, rel=1e-3)
     with pytest.raises(ParameterError, match='k1: must be a finite number'):
         coerce('k1', math.inf)
 

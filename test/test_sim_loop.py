@@ -126,10 +126,11 @@ def bent(stable: Preset) -> Preset:
 def test_settings_come_from_the_schema_values_and_reject_bad_ones(stable):
     settings = LoopSettings.from_values(stable.values)
     assert settings.period_ns == 1_000_000 and settings.backbone_every == 50
-    assert settings.safe_moment == -3.8 and settings.tau_limit == math.inf
+    assert settings.safe_moment == -3.8 and settings.tau_limit == 18.85
     assert settings.readers_needed == 0
     assert replace(settings, lockstep=True).readers_needed == 1  # lockstep needs a reader
     for bad in ({'wait_for_subscribers': -1}, {'tau_limit': 0.0}, {'tau_limit': math.nan},
+                {'tau_limit': math.inf},
                 {'command_timeout': 0.0}, {'stop_after': -1.0}, {'safe_moment': math.inf},
                 {'period_ns': 0}, {'backbone_every': 0}):
         with pytest.raises(ParameterError):
@@ -357,8 +358,20 @@ def test_lockstep_publishes_the_state_that_reaches_stop_after_then_stops(bent):
     assert rig.loop.next_deadline_ns(rig.now) is None
 
 
-def test_a_huge_command_diverges_publishes_nothing_non_finite_and_reset_restarts(bent):
-    rig = Rig(bent, lockstep=True)  # tau_limit is .inf in the preset
+def test_a_huge_finite_command_is_clipped_to_the_limit_and_counted(bent):
+    rig = Rig(bent, lockstep=True)
+    rig.run_until(START)
+    limit = rig.settings.tau_limit
+    for k, tau in enumerate((1e300, -1.7e308, 5e-324, 1.0)):
+        rig.command(tau, rig.node.states[-1].stamp_ns)
+        assert abs(rig.node.states[-1].applied) <= limit
+    assert [s.applied for s in rig.node.states[1:]] == [limit, -limit, 5e-324, 1.0]
+    assert rig.loop.books.clamped == 2 and not rig.loop.books.diverged
+    assert all(np.isfinite(s.q).all() and np.isfinite(s.v).all() for s in rig.node.states)
+
+
+def test_divergence_stops_stepping_publishes_nothing_non_finite_and_reset_restarts(bent):
+    rig = Rig(bent, lockstep=True, tau_limit=1e300)  # an actuator that can break the arm
     rig.run_until(START)
     rig.command(1.0, 0)
     rig.command(1e300, rig.node.states[-1].stamp_ns)

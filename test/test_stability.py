@@ -41,7 +41,9 @@ def deviation_growth_rate(preset: Preset, duration: float) -> float:
     ({'arm.damping': 0.5, 'arm.elastic': 3.375}, 40.0),      # the stable preset, -0.25
 ])
 def test_growth_in_simulation_iff_spectral_abscissa_positive(section4, changes, duration):
-    preset = Preset.load(section4.source, [f'{k}={v}' for k, v in changes.items()])
+    # The spectrum is the linear loop's: no actuator limit, so lift it far out of the way.
+    preset = Preset.load(section4.source, [f'{k}={v}' for k, v in changes.items()]
+                         + ['tau_limit=1e12'])
     abscissa = closed_loop_spectrum(preset.model, preset.law).abscissa
     rate = deviation_growth_rate(preset, duration)
     assert (rate > 0) == (abscissa > 0)

@@ -81,7 +81,9 @@ def gravity_report(model: ArmModel, step: ControllerStep) -> Report:
 
 
 def loop_report(step: ControllerStep) -> Report:
-    """Report the states seen, answered and rejected."""
+    """Report the states seen, answered and rejected, and the commands the limit cut back."""
     return 'WARN' if step.rejected else 'OK', \
-        f'{step.commands} commands, {step.rejected} states rejected', \
-        {'states': step.states, 'rejected_states': step.rejected, 'commands': step.commands}
+        f'{step.commands} commands ({step.saturated} saturated at the actuator limit), ' \
+        f'{step.rejected} states rejected', \
+        {'states': step.states, 'rejected_states': step.rejected, 'commands': step.commands,
+         'saturated_commands': step.saturated, 'tau_limit': f'{step.law.gains.tau_limit:g}'}

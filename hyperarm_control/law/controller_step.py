@@ -9,6 +9,7 @@ state) or a :class:`Rejection` with its reason.
 """
 
 from dataclasses import dataclass
+import math
 
 from hyperarm_control.law.lyapunov import lyapunov
 from hyperarm_control.law.pd_law import PDLaw
@@ -60,6 +61,8 @@ class ControllerStep:
         self.states = 0
         self.rejected = 0
         self.commands = 0
+        self.saturated = 0
+        """Commands the actuator limit cut back."""
         self.last_q: np.ndarray | None = None
         """q of the last answered state (a copy)."""
 
@@ -80,18 +83,38 @@ class ControllerStep:
         return None
 
     def on_state(self, q: np.ndarray, v: np.ndarray, stamp_ns: int) -> Command | Rejection:
-        """Answer the state stamped ``stamp_ns``: states 0, n, 2n, ... carry a tracking sample."""
+        """
+        Answer the state stamped ``stamp_ns``: states 0, n, 2n, ... carry a tracking sample.
+
+        The command is within the actuator limit, or there is none: a state so large that
+        the law overflows (finite values near the float range can) is refused with a reason,
+        and a tracking sample that is not finite is left out.
+        """
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         reason = self.check(q, v)
         if reason is not None:
             return self.reject(reason)
-        self.states += 1
         law = self.law
-        tau = law(q, v)
+        with np.errstate(all='ignore'):  # overflow shows as inf or NaN, checked below
+            wanted = float(law.feedback.unclipped(q, v))
+            tau = law(q, v)
+        if not math.isfinite(tau):
+            return self.reject(f'state the law cannot answer (its moment {wanted!r} is not '
+                               'finite)')
+        self.states += 1
         self.commands += 1
+        if abs(wanted) > law.gains.tau_limit:
+            self.saturated += 1
         self.last_q = q.copy()
-        sampled = (self.commands - 1) % self.tracking_every == 0
-        return Command(tau, self.tracking(q, v, tau, stamp_ns) if sampled else None)
+        if (self.commands - 1) % self.tracking_every:
+            return Command(tau, None)
+        try:  # Python floats raise where numpy's give inf: e**2 of a huge finite e does
+            with np.errstate(all='ignore'):
+                sample = self.tracking(q, v, tau, stamp_ns)
+        except ArithmeticError:
+            sample = None
+        return Command(tau, sample if sample is not None and np.isfinite(sample).all()
+                       else None)
 
     def tracking(self, q: np.ndarray, v: np.ndarray, tau: float, stamp_ns: int) -> np.ndarray:
         """Return y, y_d, e, e_dot, V (3.13), tau and t [s] (TRACKING_FIELDS) for one state."""

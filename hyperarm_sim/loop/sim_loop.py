@@ -39,8 +39,13 @@ NS_PER_S = 1_000_000_000
 class SimOutputs(Protocol):
     """What the loop needs from the node: its writers, their readers, and a log."""
 
-    def publish_state(self, stamp_ns: int, state: ArmState, applied: float) -> None:
-        """Send ``state`` (valid during the call only) and the moment applied to it [N m]."""
+    def publish_state(self, stamp_ns: int, state: ArmState, applied: float) -> int | None:
+        """
+        Send ``state`` (valid during the call only) and the moment applied to it [N m].
+
+        Return the monotonic time [ns] at which the state went out, or None for the time the
+        loop was given: a command's latency is counted from there.
+        """
 
     def publish_backbone(self, stamp_ns: int, state: ArmState) -> None:
         """Send the backbone of ``state`` (valid during the call only)."""
@@ -343,8 +348,8 @@ class SimLoop:
         run = self.books
         stamp = self.stamp_ns
         run.awaited_ns, run.last_publish_ns = stamp, now_ns
-        run.stats.published(stamp, now_ns)
-        self.outputs.publish_state(stamp, run.state, run.applied)
+        sent_ns = self.outputs.publish_state(stamp, run.state, run.applied)
+        run.stats.published(stamp, now_ns if sent_ns is None else sent_ns)
         if run.ticks >= run.next_backbone_tick:
             every = self.settings.backbone_every
             run.next_backbone_tick = (run.ticks // every + 1) * every

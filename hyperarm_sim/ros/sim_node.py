@@ -102,12 +102,15 @@ class SimNode(Node):
             self.sim.on_deadline(time.monotonic_ns())
 
     # --- SimOutputs, called by the loop under the lock -----------------------------------
-    def publish_state(self, stamp_ns: int, state: ArmState, applied: float) -> None:
+    def publish_state(self, stamp_ns: int, state: ArmState, applied: float) -> int:
         """Send the state, then the moment applied to it, and /clock in lockstep."""
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=stamp_of(stamp_ns)))
-        self._state_pub.publish(self._messages.state(stamp_ns, state.q, state.v, applied))
+        data = self._messages.state(stamp_ns, state.q, state.v, applied)
+        sent_ns = time.monotonic_ns()
+        self._state_pub.publish(data)
         self._moment_pub.publish(self._messages.moment(stamp_ns, applied))
+        return sent_ns
 
     def publish_backbone(self, stamp_ns: int, state: ArmState) -> None:
         """Send the backbone marker."""
