@@ -80,10 +80,21 @@ def gravity_report(model: ArmModel, step: ControllerStep) -> Report:
         'observed_ratio': f'{ratio:.6g}', 'eta': f'{eta:.6g}', 'model': model.gravity.name}
 
 
-def loop_report(step: ControllerStep) -> Report:
-    """Report the states seen, answered and rejected, and the commands the limit cut back."""
+def loop_report(step: ControllerStep, state_age_s: float | None = None,
+                stale_after_s: float = 1.0) -> Report:
+    """
+    Report the states seen, answered and rejected, and the commands the limit cut back.
+
+    A state older than ``stale_after_s`` [s], or none yet, is stale: the controller is
+    sending nothing then, and says so.
+    """
+    values = {'states': step.states, 'rejected_states': step.rejected,
+              'commands': step.commands, 'saturated_commands': step.saturated,
+              'tau_limit': f'{step.law.gains.tau_limit:g}',
+              'state_age_s': 'none' if state_age_s is None else f'{state_age_s:.3f}'}
+    if state_age_s is None or state_age_s > stale_after_s:
+        since = 'yet' if state_age_s is None else f'for {state_age_s:.3g} s'
+        return 'WARN', f'stale state: no state {since}, no command sent', values
     return 'WARN' if step.rejected else 'OK', \
         f'{step.commands} commands ({step.saturated} saturated at the actuator limit), ' \
-        f'{step.rejected} states rejected', \
-        {'states': step.states, 'rejected_states': step.rejected, 'commands': step.commands,
-         'saturated_commands': step.saturated, 'tau_limit': f'{step.law.gains.tau_limit:g}'}
+        f'{step.rejected} states rejected', values

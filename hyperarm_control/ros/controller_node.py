@@ -13,6 +13,7 @@ condition and its margin, and the old gains stay.
 
 from concurrent.futures import Future, ThreadPoolExecutor
 import sys
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -69,6 +70,7 @@ class ControllerNode(Node):
         self.loop.subscribe(JointState, STATE, LOOP_QOS, self._on_state)
         self._diag_pub = lean_publisher(self, DiagnosticArray, DIAGNOSTICS, EVENT_QOS)
 
+        self._last_state_ns = 0
         self._state_reader = RawReader(joint_state_layout)
         self._command = RawMessage(serialize_message(
             WrenchStamped(header=Header(frame_id=TIP_FRAME))), wrench_stamped_layout)
@@ -85,6 +87,7 @@ class ControllerNode(Node):
 
     # --- the loop thread -----------------------------------------------------------------
     def _on_state(self, data: bytes, _info: dict) -> None:
+        self._last_state_ns = time.monotonic_ns()
         try:
             fields = self._state_reader.fields(data)
         except LayoutError as err:
@@ -139,7 +142,9 @@ class ControllerNode(Node):
             GAIN_STATUS: report.gain_report(self.model, self.step.law, self.certificate,
                                             self.values['enforce_gain_conditions']),
             GRAVITY_STATUS: report.gravity_report(self.model, self.step),
-            CONTROLLER_LOOP_STATUS: report.loop_report(self.step)}
+            CONTROLLER_LOOP_STATUS: report.loop_report(
+                self.step, (time.monotonic_ns() - self._last_state_ns) * 1e-9
+                if self._last_state_ns else None, self.values['diagnostics_period'])}
         diag = DiagnosticArray(status=[diagnostic_status(level, status_name(name, status),
                                                          message, values)
                                        for status, (level, message, values) in reports.items()])

@@ -153,6 +153,14 @@ class SimNode(Node):
     def _publish_diagnostics(self) -> None:
         with self._lock:
             level, message, values = self.sim.diagnostics(time.monotonic_ns())
+        # More than one writer on the command topic: commands from both reach the arm.
+        writers = sorted(f'{w.node_namespace.rstrip("/")}/{w.node_name}' for w in
+                         self.get_publishers_info_by_topic(self._command_sub.topic_name))
+        values['command_publishers'] = str(len(writers))
+        values['command_publisher_nodes'] = ' '.join(writers)
+        if len(writers) > 1 and level == 'OK':
+            level, message = 'WARN', f'{len(writers)} publishers on the command topic: ' \
+                f'{", ".join(writers)}'
         diag = DiagnosticArray(status=[diagnostic_status(
             level, status_name(self.get_name(), SIM_LOOP_STATUS), message, values)])
         diag.header.stamp = self.get_clock().now().to_msg()
