@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
@@ -152,8 +153,14 @@ class _Watcher:
         rclpy.try_shutdown(context=self.context)
 
 
+Watch = Callable[[float, Observed, dict[str, int]], None]
+"""Called about once a second of a free run with the seconds run, what was seen so far and
+the pid of each process by module name (the soak benchmark samples them)."""
+
+
 def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track: bool = True,
-             sim_overrides: dict | None = None, record: bool = False) -> Observed:
+             sim_overrides: dict | None = None, record: bool = False,
+             watch: Watch | None = None) -> Observed:
     """
     Run the loop for ``duration`` seconds (simulated in lockstep) and return what was seen.
 
@@ -205,8 +212,16 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                                    'the last tracking messages')
         else:
             start = time.monotonic()
-            watcher.spin_until(lambda: time.monotonic() - start >= duration, duration + 60,
-                               procs, f'{duration:g} s of the loop')
+            pids = {proc.args[2]: proc.pid for proc in procs + recorder}
+            watched = [0]
+
+            def done() -> bool:
+                elapsed = time.monotonic() - start
+                if watch is not None and elapsed >= watched[0] + 1.0:
+                    watched[0] = int(elapsed)
+                    watch(elapsed, seen, pids)
+                return elapsed >= duration
+            watcher.spin_until(done, duration + 60, procs, f'{duration:g} s of the loop')
         marker = seen.diagnostics_seen
         watcher.spin_until(lambda: seen.diagnostics_seen > marker, 10, procs,
                            'the final loop statistics')
