@@ -22,7 +22,7 @@ from pathlib import Path
 import sys
 from typing import Any, Iterable, Mapping
 
-from hyperarm_sim.config import parameters, unit_of
+from hyperarm_sim.config import checked, parameters, ParamSpec, unit_of
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from hyperarm_sim.loop.sim_loop import LoopSettings
@@ -32,6 +32,12 @@ from hyperarm_sim.settings import (DesiredShape, GridSettings, NodeSettings, PDG
 import yaml
 
 SHARED = '/**'
+
+YAML_ERRORS = (yaml.YAMLError, ValueError, LookupError, AttributeError, TypeError,
+               RecursionError)
+"""What ``yaml.safe_load`` raises: its own errors, and those its constructors let through on
+a malformed tagged scalar (``!!int x``, ``!!bool maybe``, ``!!timestamp x``, ``2001-13-45``)
+or on nesting too deep for its composer."""
 
 
 def node_section(key: str) -> str:
@@ -117,6 +123,8 @@ def _schema() -> tuple[Field, ...]:
 SCHEMA: tuple[Field, ...] = _schema()
 """Every hyperarm parameter, generated from the config dataclasses."""
 FIELDS: dict[str, Field] = {f.name: f for f in SCHEMA}
+SPECS: dict[str, ParamSpec] = {p.name: p.spec for cls, _ in SOURCES for p in parameters(cls)}
+"""The declaration of each parameter, with the rule :func:`coerce` checks."""
 
 
 def coerce(name: str, value: Any) -> Any:
@@ -125,23 +133,31 @@ def coerce(name: str, value: Any) -> Any:
     if field.kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(name, 'must be a number', value)
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond the float range (YAML's ints have no bound)
+            raise ParameterError(name, 'must be a finite number', value) from None
         if math.isnan(number) or (math.isinf(number) and field.finite):
             raise ParameterError(name, 'must be a finite number', value)
-        return number
-    if field.kind is int:
+        value = number
+    elif field.kind is int:
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(name, 'must be an integer', value)
-        return value
-    if field.kind is bool:
+    elif field.kind is bool:
         if not isinstance(value, bool):
             raise ParameterError(name, 'must be true or false', value)
-        return value
-    if not isinstance(value, str):
+    elif not isinstance(value, str):
         raise ParameterError(name, 'must be a string', value)
-    return value
+    # The rule its dataclass checks (> 0, >= 0, a choice) too: a live value that passed here
+    # but broke it raised in the node's post-set callback, after the set had been accepted.
+    return checked(name, field.kind, SPECS[name], value)
+
+
+def shown(key: str) -> str:
+    """Return a params-file key as a one-line message shows it: escaped if unprintable."""
+    return key if key.isprintable() else key.encode('unicode_escape').decode('ascii')
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -151,21 +167,33 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not name:
         raise ParameterError('--set', 'takes NAME=VALUE', text)
     if name not in FIELDS:
-        raise ParameterError(name, f'is not a parameter; known: {", ".join(FIELDS)}')
+        raise ParameterError(shown(name), f'is not a parameter; known: {", ".join(FIELDS)}')
     raw = raw.strip()
     try:
         value = float(raw) if FIELDS[name].kind is float and raw.lower() not in (
             'true', 'false') else yaml.safe_load(raw)
-    except (ValueError, yaml.YAMLError):
+    except YAML_ERRORS:
         value = raw
     return name, coerce(name, value)
 
 
-def _flatten(tree: Mapping, prefix: str = '') -> Iterable[tuple[str, Any]]:
+def _flatten(tree: Mapping, where: str, prefix: str = '',
+             seen: set[int] | None = None) -> Iterable[tuple[str, Any]]:
+    """
+    Yield (dotted name, value) of every leaf of ``tree``; ``where`` begins each error's name.
+
+    A mapping met twice is refused: a YAML alias can make one nest itself (endless), or share
+    one among many parents (exponentially many names), and a section never needs either.
+    """
+    seen = set() if seen is None else seen
+    seen.add(id(tree))
     for key, value in tree.items():
         dotted = f'{prefix}{key}'
         if isinstance(value, Mapping):
-            yield from _flatten(value, dotted + '.')
+            if id(value) in seen:
+                raise ParameterError(f'{where}{shown(dotted)}', 'repeats a mapping already '
+                                     'read in this section (a YAML alias): write it out')
+            yield from _flatten(value, where, dotted + '.', seen)
         else:
             yield dotted, value
 
@@ -173,10 +201,14 @@ def _flatten(tree: Mapping, prefix: str = '') -> Iterable[tuple[str, Any]]:
 def read_params_file(path: Path) -> dict[str, Any]:
     """Dotted name -> value for every schema parameter in a ROS params file."""
     try:
-        document = yaml.safe_load(path.read_text())
+        text = path.read_text()
     except OSError as err:
         raise ParameterError(str(path), f'cannot be read: {err.strerror}') from None
-    except yaml.YAMLError as err:
+    except UnicodeDecodeError as err:
+        raise ParameterError(str(path), f'is not UTF-8 text (byte {err.start})') from None
+    try:
+        document = yaml.safe_load(text)
+    except YAML_ERRORS as err:
         mark = getattr(err, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark else ''
         raise ParameterError(str(path), f'is not valid YAML{where}') from None
@@ -191,9 +223,10 @@ def read_params_file(path: Path) -> dict[str, Any]:
         params = body.get('ros__parameters') if isinstance(body, Mapping) else None
         if not isinstance(params, Mapping):
             raise ParameterError(f'{path}: {section}', 'needs a ros__parameters mapping')
-        for name, value in _flatten(params):
+        for name, value in _flatten(params, f'{path}: {section}.'):
             if name not in FIELDS:
-                raise ParameterError(f'{path}: {section}.{name}', 'is not a hyperarm parameter')
+                raise ParameterError(f'{path}: {section}.{shown(name)}',
+                                     'is not a hyperarm parameter')
             if section not in FIELDS[name].sections:
                 raise ParameterError(f'{path}: {name}',
                                      f'belongs in the {FIELDS[name].section!r} section')

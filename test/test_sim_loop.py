@@ -7,7 +7,8 @@ import math
 
 from hyperarm_control.law.presets import Preset
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.loop.sim_loop import (LoopSettings, MAX_CATCH_UP_S, SimLoop, START_POLL_NS)
+from hyperarm_sim.loop.sim_loop import (LoopSettings, MAX_CATCH_UP_S, NS_PER_S, SimLoop,
+                                        START_POLL_NS)
 from hyperarm_sim.physics.stepper import ArmState, Trajectory, VerletStepper
 import numpy as np
 import pytest
@@ -335,6 +336,28 @@ def test_start_on_answer_offers_the_initial_state_until_answered_then_starts_the
 
 
 # --- the end of a run, and a new one -----------------------------------------------------
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_stop_after_counts_whole_periods_not_a_drifting_float_sum(lockstep):
+    """12 s is 12000 periods: t summed tick by tick ends a hair below 12 and must not step on."""
+    # c = 0: the arm is stable in open loop, so 12 s of the safe moment do not diverge it
+    rig = Rig(Preset.load('stable', ['arm.elastic=0.0']), lockstep=lockstep, stop_after=12.0)
+    rig.run_until(START)
+    if lockstep:
+        while not rig.loop.books.finished:
+            rig.command(0.0, rig.node.states[-1].stamp_ns)
+    else:
+        rig.run_until(START + 13 * NS_PER_S)
+    assert rig.loop.books.ticks == 12000 and rig.loop.books.finished
+    rig.loop.set_stop_after(12.005)  # a later stop lets the run go on, five periods more
+    assert not rig.loop.books.finished
+    if lockstep:
+        for _ in range(5):
+            rig.command(0.0, rig.node.states[-1].stamp_ns)
+    else:
+        rig.run_until(rig.now + 5 * rig.period)
+    assert rig.loop.books.ticks == 12005 and rig.loop.books.finished
+
+
 def test_stop_after_finishes_at_the_stop_time(bent):
     rig = Rig(bent, stop_after=0.02)
     rig.run_until(START)

@@ -86,39 +86,38 @@ class ControllerStep:
         """
         Answer the state stamped ``stamp_ns``: states 0, n, 2n, ... carry a tracking sample.
 
-        The command is within the actuator limit, or there is none: a state so large that
-        the law overflows (finite values near the float range can) is refused with a reason,
-        and a tracking sample that is not finite is left out.
+        The command is within the actuator limit, or there is none: a law that overflows
+        (finite values near the float range can) to +-inf saturates at the limit, one that
+        gives NaN is refused with a reason, and a tracking sample that is not finite is left
+        out.
         """
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         reason = self.check(q, v)
         if reason is not None:
             return self.reject(reason)
-        law = self.law
-        with np.errstate(all='ignore'):  # overflow shows as inf or NaN, checked below
-            wanted = float(law.feedback.unclipped(q, v))
-            tau = law(q, v)
+        law = self.law  # one law for the command and its tracking sample
+        tau = law(q, v)  # compiled: an overflowing sum is inf (then clipped) or NaN, no error
         if not math.isfinite(tau):
-            return self.reject(f'state the law cannot answer (its moment {wanted!r} is not '
-                               'finite)')
+            return self.reject('state the law cannot answer (its moment is not finite)')
         self.states += 1
         self.commands += 1
-        if abs(wanted) > law.gains.tau_limit:
+        if abs(tau) >= law.gains.tau_limit:
             self.saturated += 1
         self.last_q = q.copy()
         if (self.commands - 1) % self.tracking_every:
             return Command(tau, None)
         try:  # Python floats raise where numpy's give inf: e**2 of a huge finite e does
             with np.errstate(all='ignore'):
-                sample = self.tracking(q, v, tau, stamp_ns)
+                sample = self.tracking(law, q, v, tau, stamp_ns)
         except ArithmeticError:
             sample = None
         return Command(tau, sample if sample is not None and np.isfinite(sample).all()
                        else None)
 
-    def tracking(self, q: np.ndarray, v: np.ndarray, tau: float, stamp_ns: int) -> np.ndarray:
-        """Return y, y_d, e, e_dot, V (3.13), tau and t [s] (TRACKING_FIELDS) for one state."""
-        law, model = self.law, self.model
+    def tracking(self, law: PDLaw, q: np.ndarray, v: np.ndarray, tau: float,
+                 stamp_ns: int) -> np.ndarray:
+        """Return y, y_d, e, e_dot, V (3.13), tau and t [s] (TRACKING_FIELDS) under ``law``."""
+        model = self.model
         e = float(law.error(q))
         e_dot = float(law.output(v))
         e_ddot = float(law.output(model.acceleration(q, v, tau)))

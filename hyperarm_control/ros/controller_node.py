@@ -130,7 +130,10 @@ class ControllerNode(Node):
                                f'tau_d {law.gains.tau_d:g}')
 
         def certified(future: Future) -> None:  # the full certificate takes ~0.5 s
-            if law is self.step.law and future.exception() is None:
+            if future.exception() is not None:
+                self.get_logger().error(f'no certificate for the new law: '
+                                        f'{future.exception()}')
+            elif law is self.step.law:
                 self.certificate = future.result()
                 self.step.weights = self.certificate.weights
         self._background.submit(certify, self.model, law).add_done_callback(certified)

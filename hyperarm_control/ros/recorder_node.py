@@ -78,7 +78,7 @@ class RecorderNode(Node):
         self._readers: dict[str, Any] = {}
         self.sequence_gaps = SequenceGaps()
         self._asked: set[str] = set()
-        self._parameter_clients: list = []
+        self._parameter_clients: dict[str, tuple] = {}
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(flush_period, self._flush)
         self.loop.start()
@@ -106,9 +106,16 @@ class RecorderNode(Node):
         running = {ns.rstrip('/') + '/' + name for name, ns in
                    self.get_node_names_and_namespaces()}
         for node in self.parameter_nodes:
-            if node in running and node not in self._asked:
+            if node in running and node not in self._parameter_clients:
+                self._parameter_clients[node] = (
+                    self.create_client(ListParameters, f'{node}/list_parameters'),
+                    self.create_client(GetParameters, f'{node}/get_parameters'))
+            clients = self._parameter_clients.get(node)
+            # A request sent before the service is matched is never answered: wait for it.
+            if clients and node not in self._asked and all(c.service_is_ready()
+                                                           for c in clients):
                 self._asked.add(node)
-                self._ask_parameters(node)
+                self._ask_parameters(node, *clients)
 
     def _subscribe(self, topic: str, msg_type: str, publishers) -> None:
         try:
@@ -138,10 +145,7 @@ class RecorderNode(Node):
                            sequence)
 
     # --- parameters ----------------------------------------------------------------------
-    def _ask_parameters(self, node: str) -> None:
-        lister = self.create_client(ListParameters, f'{node}/list_parameters')
-        getter = self.create_client(GetParameters, f'{node}/get_parameters')
-        self._parameter_clients += [lister, getter]
+    def _ask_parameters(self, node: str, lister, getter) -> None:
 
         def got_values(names: list[str], future) -> None:
             values = future.result().values

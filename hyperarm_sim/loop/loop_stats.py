@@ -36,7 +36,8 @@ class LoopStats:
 
     lost: int = 0
     late: int = 0
-    """Answers that arrived after a later state's answer, or for a state no longer pending."""
+    """Commands that match no pending state: after a later state's answer, a second answer
+    to a state sent again, or a stamp no state had."""
     answered_count: int = 0
     """How many states got their command."""
     _histogram: np.ndarray = field(default_factory=lambda: np.zeros(BINS, dtype=np.int64))

@@ -118,6 +118,16 @@ class LoopSettings(Settings):
         return max(self.wait_for_subscribers, int(self.lockstep))
 
     @property
+    def stop_ticks(self) -> int:
+        """
+        Return the control periods to run before stopping; 0 runs forever.
+
+        Whole periods are counted because simulated time summed tick by tick drifts off the
+        decimal stop time.
+        """
+        return round(self.stop_after * NS_PER_S / self.period_ns)
+
+    @property
     def timeout_ns(self) -> int:
         """command_timeout [ns]."""
         return round(self.command_timeout * NS_PER_S)
@@ -204,8 +214,16 @@ class SimLoop:
         self.settings = replace(self.settings, command_timeout=value)
 
     def set_stop_after(self, value: float) -> None:
-        """Change the simulated time at which stepping stops [s]; 0 runs forever."""
+        """
+        Change the simulated time at which stepping stops [s]; 0 runs forever.
+
+        A finished run goes on when the new stop lies beyond it (the node then wakes the
+        loop; in lockstep the awaited state goes out again after command_timeout).
+        """
         self.settings = replace(self.settings, stop_after=value)
+        run, stop = self.books, self.settings.stop_ticks
+        if run.finished and (stop == 0 or stop > run.ticks):
+            run.finished_ns = None
 
     @property
     def stamp_ns(self) -> int:
@@ -240,7 +258,7 @@ class SimLoop:
             if answered and self.settings.start_on_answer and not self.settings.lockstep:
                 self._start(now_ns)  # its reader now knows the writer: nothing is lost
         elif self.settings.lockstep and answered_stamp_ns == run.awaited_ns \
-                and not (run.diverged or run.finished):
+                and not (run.diverged or run.finished) and not self._stopped(now_ns):
             self._advance(1, limited, now_ns)
             if not run.diverged:
                 self._publish(now_ns)
@@ -304,9 +322,10 @@ class SimLoop:
         if due > most:
             run.start_ns += (due - most) * period  # drop what cannot be caught up
             due = most
-        if self.settings.stop_after > 0.0:
-            left = round((self.settings.stop_after - run.state.t) * NS_PER_S / period)
-            due = min(due, max(1, left))
+        if self._stopped(now_ns):
+            return
+        if self.settings.stop_ticks:
+            due = min(due, self.settings.stop_ticks - run.ticks)
         self._advance(due, self._moment(now_ns), now_ns)
         if not run.diverged:
             self._publish(now_ns)
@@ -338,11 +357,17 @@ class SimLoop:
             run.diverged = True
             self.outputs.log('error', f'the arm diverged at t = {run.state.t:.4g} s: stepping '
                              'stopped, call ~/reset to restart')
-        stop = self.settings.stop_after
-        if stop > 0.0 and run.state.t >= stop - 1e-12:
-            run.finished_ns = now_ns
-            self.outputs.log('info', f'finished at t = {run.state.t:.6g} s after {run.ticks} '
-                             f'control periods in {self._wall_s(now_ns):.3f} s wall')
+        self._stopped(now_ns)
+
+    def _stopped(self, now_ns: int) -> bool:
+        """Finish the run once it has stepped its stop_ticks (also after a lower live stop)."""
+        run, stop = self.books, self.settings.stop_ticks
+        if stop == 0 or run.ticks < stop:
+            return False
+        run.finished_ns = now_ns
+        self.outputs.log('info', f'finished at t = {run.state.t:.6g} s after {run.ticks} '
+                         f'control periods in {self._wall_s(now_ns):.3f} s wall')
+        return True
 
     def _publish(self, now_ns: int) -> None:
         run = self.books

@@ -59,13 +59,27 @@ def declare_schema(node: Node, section: str) -> dict[str, Any]:
                                  ) from None
         except ParameterException as err:
             raise ParameterError(field.name, str(err)) from None
-        values[field.name] = coerce(field.name, param.value)
+        values[field.name] = within_limits(field.name, coerce(field.name, param.value))
     return values
 
 
 def parameter_value(param: Parameter) -> Any:
-    """Return a parameter's value checked against the schema (ParameterError if bad)."""
-    return coerce(param.name, param.value)
+    """
+    Return a parameter's value checked against the schema (ParameterError if bad).
+
+    The descriptor's hard limits are checked here too: rclpy checks a FloatingPointRange
+    on a double only, so an integer (``ros2 param set ... command_timeout 61``) passes it.
+    """
+    return within_limits(param.name, coerce(param.name, param.value))
+
+
+def within_limits(name: str, value: Any) -> Any:
+    """Return ``value``, or a ParameterError if it lies outside the field's [low, high]."""
+    field = FIELDS[name]
+    if field.low is not None and isinstance(value, float) \
+            and not field.low <= value <= field.high:
+        raise ParameterError(name, f'must be in [{field.low:g}, {field.high:g}]', value)
+    return value
 
 
 def checked_parameters(params: list[Parameter]) -> SetParametersResult:

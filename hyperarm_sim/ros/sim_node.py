@@ -10,12 +10,14 @@ only decodes and stores; the loop thread's deadline steps and publishes
 node's executor; one lock keeps them and the loop thread off the loop at the same time.
 """
 
+from dataclasses import replace
 import sys
 import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (BACKBONE, CLOCK, COMMAND, DIAGNOSTICS, EVENT_QOS, LOCKSTEP_QOS,
                                     LOOP_QOS, SIM_LOOP_STATUS, SIM_NODE, STATE, status_name,
                                     TENDON_MOMENT)
@@ -30,6 +32,7 @@ from hyperarm_sim.ros.node_support import (checked_parameters, declare_schema, d
 from hyperarm_sim.ros.sim_messages import SimMessages
 from hyperarm_sim.wire.cdr_columns import LayoutError, wrench_stamped_layout
 from hyperarm_sim.wire.raw_message import RawReader, read_stamp_ns
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -55,7 +58,7 @@ class SimNode(Node):
         stepper = VerletStepper(model, values['dt'])  # the CFL rule first
         settings = LoopSettings.from_values(values)
         self.lockstep = settings.lockstep
-        self.add_on_set_parameters_callback(checked_parameters)
+        self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         self.loop = LoopThread(self)
@@ -134,6 +137,17 @@ class SimNode(Node):
         getattr(self.get_logger(), level)(text)
 
     # --- the executor --------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        """Refuse what the loop would refuse, here: the post-set callback must not raise."""
+        result = checked_parameters(params)
+        if result.successful:
+            try:
+                replace(self.sim.settings, **{p.name: float(p.value) for p in params
+                                              if p.name in LIVE})
+            except ParameterError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+        return result
+
     def _apply_parameters(self, params) -> None:
         with self._lock:
             for param in params:

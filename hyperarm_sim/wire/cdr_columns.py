@@ -90,9 +90,9 @@ class StampedLayout:
         return prefixes_match(buf, starts, *self._prefix_arrays)
 
     def fits(self, data: bytes) -> bool:
-        """Whether one serialised message has this layout's length and length prefixes."""
-        if len(data) != self.length:
-            return False
+        """Whether one serialised message has this layout's length, header and prefixes."""
+        if len(data) != self.length or data[:_HEADER] != ENCAPSULATION:
+            return False  # a header that is not little-endian CDR fails as it would first
         return bool(prefixes_match(np.frombuffer(data, dtype=np.uint8), _FIRST,
                                    *self._prefix_arrays)[0])
 
