@@ -101,13 +101,14 @@ def test_a_second_command_publisher_is_reported_with_its_node():
     with node_process(domain, SIM, STABLE, diagnostics_period=0.1), \
             node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
         diags = p.record(DiagnosticArray, '/diagnostics')
+        # Discovery may tell of a writer before its node's name: wait for the name too.
         p.spin_until(lambda: latest(diags, SIM_LOOP) and
-                     latest(diags, SIM_LOOP)[2]['command_publishers'] == '1', 60,
-                     'the controller as the one command publisher')
-        assert latest(diags, SIM_LOOP)[2]['command_publisher_nodes'] == '/hyperarm_controller'
+                     latest(diags, SIM_LOOP)[2]['command_publisher_nodes'] ==
+                     '/hyperarm_controller', 60, 'the controller as the one command publisher')
+        assert latest(diags, SIM_LOOP)[2]['command_publishers'] == '1'
         p.node.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd', 10)
-        p.spin_until(lambda: latest(diags, SIM_LOOP)[2]['command_publishers'] == '2', 10,
-                     'the second publisher to be seen')
+        p.spin_until(lambda: latest(diags, SIM_LOOP)[2]['command_publisher_nodes'] ==
+                     '/hyperarm_controller /probe', 10, 'the second publisher to be seen')
         level, message, values = latest(diags, SIM_LOOP)
         assert level == DiagnosticStatus.WARN and '2 publishers on the command topic' in message
-        assert values['command_publisher_nodes'].split() == ['/hyperarm_controller', '/probe']
+        assert values['command_publishers'] == '2'

@@ -20,6 +20,7 @@ from visualization_msgs.msg import Marker
 pytestmark = pytest.mark.ros
 STABLE = ROOT / 'params' / 'stable.yaml'
 SIM = 'hyperarm_sim.ros.sim_node'
+CONTROLLER = 'hyperarm_control.ros.controller_node'
 
 
 def sim_diagnostics(messages: list) -> list[dict]:
@@ -99,10 +100,12 @@ def test_clamp_nonfinite_and_watchdog():
 
 
 def test_divergence_guard_stops_before_non_finite_values_and_reset_restarts():
+    """The paper's own loop, with its controller: it diverges; both nodes stay up."""
     domain = new_domain()
     section4 = ROOT / 'params' / 'paper_section4.yaml'
-    with node_process(domain, SIM, section4, diagnostics_period=0.1, safe_moment=60.0,
-                      **{'initial.amplitude': 1.0}), probe(domain) as p:
+    with node_process(domain, SIM, section4, diagnostics_period=0.1,
+                      **{'initial.amplitude': 1.0}) as sim, \
+            node_process(domain, CONTROLLER, section4) as controller, probe(domain) as p:
         states = p.record(JointState, '/hyperarm/state', LOOP_QOS)
         diags = p.record(DiagnosticArray, '/diagnostics')
         p.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for m in diags
@@ -119,6 +122,7 @@ def test_divergence_guard_stops_before_non_finite_values_and_reset_restarts():
         assert future.result().success
         p.spin_until(lambda: len(states) > count + 20, 10, 'states after the reset')
         assert max(abs(x) for x in states[-1].position) < 10.0
+        assert sim.poll() is None and controller.poll() is None
 
 
 def test_bad_parameter_is_one_line_and_exit_2():

@@ -81,7 +81,7 @@ class LoopSettings(Settings):
     stop_after: float = param(0.0, 'stop stepping at this simulated time [s]; 0 runs forever',
                               live=True, low=0.0, high=1e9, at_least=0.0)
     wait_for_subscribers: int = param(0, 'hold the initial state, unpublished, until '
-                                      '/hyperarm/state has this many subscribers (the '
+                                      'the state topic has this many subscribers (the '
                                       'controller, a recorder); lockstep waits for at least one',
                                       at_least=0)
     wait_for_all_readers: bool = param(False, 'hold the initial state, unpublished, until '

@@ -4,7 +4,7 @@
 The one place hyperarm uses rclpy internals: rcl's wait set over the loop's subscriptions.
 
 rclpy's public executor builds its wait set anew on every iteration, in Python, and wraps
-each message in a task; at 1 kHz that roughly doubles the state-to-command round trip
+each message in a task, which adds to every state-to-command round trip
 (``bench/bench_loop.py`` measures both paths in one run, docs/PERFORMANCE.md has the
 figures). This waiter does what ``rclpy.wait_for_message`` does: one rcl wait set, reused,
 and ``take_message`` straight into the subscription's callback. It touches exactly

@@ -40,8 +40,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
 LIVE = {'safe_moment': SimLoop.set_safe_moment, 'command_timeout': SimLoop.set_command_timeout,
-        'stop_after': SimLoop.set_stop_after}
-"""The simulator's parameters that ``ros2 param set`` changes, and how each reaches the loop."""
+        'stop_after': SimLoop.set_stop_after}  # set live, and how each reaches the loop
 
 
 class SimNode(Node):
@@ -134,7 +133,13 @@ class SimNode(Node):
 
     def log(self, level: str, text: str) -> None:
         """Log through this node's logger."""
-        getattr(self.get_logger(), level)(text)
+        logger = self.get_logger()  # rclpy keys severity by call site: one line each
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warn':
+            logger.warning(text)
+        else:
+            logger.info(text)
 
     # --- the executor --------------------------------------------------------------------
     def _check_parameters(self, params) -> SetParametersResult:
