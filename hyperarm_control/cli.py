@@ -17,13 +17,13 @@ from hyperarm_control.records.run_analysis import AnalysisError
 from hyperarm_sim.errors import ParameterError
 import numpy as np
 
-STABLE_PRESET = 'stable'
+DEMO_PRESET = 'gravity'
 
 DESCRIPTION = """\
 Simulate and control a planar hyper-redundant (continuum, tendon-driven) arm: the hyperbolic
 PDE I_rho q_tt = EI q_ss - b q_t + c q - h(q) driven by the tendon moment tau at the tip, under
 the boundary PD law (3.3) of the paper in docs/. PARAMS is a ROS 2 params file, or the name of
-a preset in params/ (paper_section4, describing_function, stable).
+a preset in params/ (gravity, stable, paper_section4, describing_function).
 
 examples:
   hyperarm certify paper_section4            is the paper's closed loop stable? (it is not)
@@ -90,11 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser(
         'demo', help='the main job: simulator and controller in closed loop over DDS',
         description='Start the simulator and the controller as separate ROS 2 processes on '
-        'the certified-stable preset (discovery limited to this host, domain from '
+        'the certified-stable preset with gravity on (discovery limited to this host, domain from '
         'ROS_DOMAIN_ID, default 0), run the loop, stop everything and print a summary. '
         'Logs and figures go to runs/<timestamp>/. Ctrl-C stops everything cleanly.')
-    demo.add_argument('--preset', default=STABLE_PRESET, metavar='P',
-                      help=f'params file or preset name (default: {STABLE_PRESET})')
+    demo.add_argument('--preset', default=DEMO_PRESET, metavar='P',
+                      help=f'params file or preset name (default: {DEMO_PRESET})')
     demo.add_argument('--duration', type=_duration, default=10.0, metavar='T',
                       help='run time [s]: wall time in free run, simulated in lockstep '
                       '(default: 10)')
@@ -162,6 +162,18 @@ def _print_certificate(preset, certificate) -> None:
           f'{r["tip_moment"]:+.4g} N m -> steady e {r["predicted_final_e"]:+.6g} predicted')
 
 
+def _plant_certificate(preset) -> dict:
+    """Return the closed loop on the simulated arm, when plant.* makes it differ from arm.*."""
+    from hyperarm_control.law.closed_loop import plant_overrides
+    from hyperarm_control.law.stability import closed_loop_spectrum
+    overrides = plant_overrides(preset)
+    if not overrides:
+        return {'plant_overrides': {}, 'plant_spectral_abscissa': None, 'plant_stable': None}
+    spectrum = closed_loop_spectrum(preset.plant_model, preset.law)
+    return {'plant_overrides': overrides, 'plant_spectral_abscissa': spectrum.abscissa,
+            'plant_stable': bool(spectrum.unstable_modes == 0 and spectrum.abscissa < 0.0)}
+
+
 def _write_outputs(out: Path, run) -> list[Path]:
     from hyperarm_control.records import figures
     out.mkdir(parents=True, exist_ok=True)
@@ -191,6 +203,14 @@ def _print_summary(summary: dict) -> None:
           f' max |q| {summary["max_abs_q"]:.4g} rad, {state}; certificate says '
           f'{"stable" if summary["certified_stable"] else "unstable"} '
           f'(abscissa {summary["spectral_abscissa"]:+.4g} 1/s)')
+    if summary['plant_overrides']:
+        print(f'simulated plant differs from the arm of the law: {_overrides(summary)}; its '
+              f'closed loop has abscissa {summary["plant_spectral_abscissa"]:+.4g} 1/s')
+
+
+def _overrides(data: dict) -> str:
+    return ', '.join(f'{k} {v:g}' if isinstance(v, float) else f'{k} {v}'
+                     for k, v in data['plant_overrides'].items())
 
 
 def _simulate(args, spec: str) -> int:
@@ -240,6 +260,8 @@ def _demo(args) -> int:
     print(f'loop latency p50 {summary["latency_p50_ms"]:.3f} ms, p99 '
           f'{summary["latency_p99_ms"]:.3f} ms, {summary["lost_commands"]} lost commands, '
           f'{summary["answered_commands"]} answered')
+    print(f'gravity: ||h(q)|| / ||q|| reached {summary["gravity_ratio_max"]:.4g} against the '
+          f'bound eta = {summary["eta"]:.4g} of (2.4)')
     print(f'logs, tracking.npz and error.png in {args.out}')
     if summary['bag']:
         print(f'bag (rosbag2, MCAP) in {summary["bag"]}: hyperarm analyze {summary["bag"]}')
@@ -316,10 +338,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
+            data = certificate.to_dict()
+            data.update(_plant_certificate(preset))
             if args.json:
-                print(json.dumps(certificate.to_dict()))
+                print(json.dumps(data))
             else:
                 _print_certificate(preset, certificate)
+                if data['plant_overrides']:
+                    print(f'simulated plant (plant.*): {_overrides(data)}: '
+                          f'{"STABLE" if data["plant_stable"] else "UNSTABLE"} under this law '
+                          f'(spectral abscissa {data["plant_spectral_abscissa"]:+.6g} 1/s)')
             return 0
         if args.command == 'simulate':
             return _simulate(args, args.params)

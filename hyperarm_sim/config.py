@@ -57,26 +57,31 @@ class ParamSpec:
     """A float must be finite; when False, +inf is allowed too (``.inf`` means no limit)."""
     choices: tuple[str, ...] = ()
     """The allowed values of a string."""
+    unset: bool = False
+    """nan (a float) or '' (a string) is allowed too, and means "not set": the value is taken
+    from elsewhere, as the field's doc says."""
 
     @property
     def rule(self) -> str:
         """Return the rule checked when the class is built, as the docs state it ('' if none)."""
         if self.choices:
-            return ', '.join(self.choices)
+            return ', '.join(repr(c) if not c else c for c in self.choices)
         if self.above is not None:
-            return f'> {self.above:g}' + ('' if self.finite else ' or .inf')
-        if self.at_least is not None:
-            return f'>= {self.at_least:g}'
-        return ''
+            rule = f'> {self.above:g}' + ('' if self.finite else ' or .inf')
+        elif self.at_least is not None:
+            rule = f'>= {self.at_least:g}'
+        else:
+            rule = 'finite'
+        return rule + ' or nan (unset)' if self.unset else ('' if rule == 'finite' else rule)
 
 
 def param(default: Any, doc: str, *, live: bool = False, low: float | None = None,
           high: float | None = None, sections: tuple[str, ...] = (),
           above: float | None = None, at_least: float | None = None, finite: bool = True,
-          choices: tuple[str, ...] = ()) -> Any:
+          choices: tuple[str, ...] = (), unset: bool = False) -> Any:
     """Declare a parameter field: its default, and its :class:`ParamSpec` as metadata."""
     spec = ParamSpec(doc, live, low, high, tuple(sections), above, at_least, finite,
-                     tuple(choices))
+                     tuple(choices), unset)
     return field(default=default, metadata={PARAM: spec})
 
 
@@ -142,6 +147,8 @@ def from_values(cls: type, values: Mapping[str, Any], **others: Any) -> Any:
 
 def checked(name: str, kind: type, spec: ParamSpec, value: Any) -> Any:
     """Return ``value`` as ``kind`` if it meets ``spec``'s rule, else raise ParameterError."""
+    if kind is float and spec.unset and isinstance(value, float) and math.isnan(value):
+        return math.nan  # the one nan object: dicts of values then compare equal
     if kind is float and not spec.finite:
         number = math.nan if isinstance(value, bool) or not isinstance(
             value, numbers.Real) else float(value)
@@ -162,7 +169,7 @@ def checked(name: str, kind: type, spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise ParameterError(name, 'must be a string', value)
         if spec.choices and value not in spec.choices:
-            raise ParameterError(name, f'must be one of {", ".join(spec.choices)}', value)
+            raise ParameterError(name, f'must be one of {spec.rule}', value)
         return value
     if spec.above is not None and not number > spec.above:
         raise ParameterError(name, f'must be > {spec.above:g}', value)

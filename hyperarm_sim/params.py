@@ -26,7 +26,7 @@ from hyperarm_sim.config import checked, parameters, ParamSpec, unit_of
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from hyperarm_sim.loop.sim_loop import LoopSettings
-from hyperarm_sim.physics.arm import ArmParams
+from hyperarm_sim.physics.arm import ArmParams, PlantOverrides
 from hyperarm_sim.settings import (DesiredShape, GridSettings, NodeSettings, PDGains,
                                    SimSettings)
 import yaml
@@ -73,6 +73,8 @@ class Field:
     """A float must be finite; when False, .inf is allowed too."""
     source: str = ''
     """The dataclass field(s) that define it: 'ArmParams.length'."""
+    unset: bool = False
+    """nan (or '' for a string) is allowed and means "not set"."""
 
     @property
     def section(self) -> str:
@@ -89,6 +91,7 @@ SOURCES: tuple[tuple[type, tuple[str, ...]], ...] = (
     (ArmParams, (SHARED,)),
     (GridSettings, (SHARED,)),
     (SimSettings, (SIM_NODE,)),
+    (PlantOverrides, (SIM_NODE,)),
     (PDGains, (CONTROLLER_NODE,)),
     (DesiredShape, (CONTROLLER_NODE,)),
     (LoopSettings, (SIM_NODE,)),
@@ -106,7 +109,7 @@ def _schema() -> tuple[Field, ...]:
             spec = p.spec
             field = Field(spec.sections or sections, p.name, p.kind, p.default, spec.doc,
                           spec.live, spec.low, spec.high, spec.rule, spec.finite,
-                          f'{p.owner.__name__}.{p.attribute}')
+                          f'{p.owner.__name__}.{p.attribute}', spec.unset)
             if not field.sections:
                 raise TypeError(f'{field.source} names no params-file section')
             twin = found.get(p.name)
@@ -137,6 +140,8 @@ def coerce(name: str, value: Any) -> Any:
             number = float(value)
         except OverflowError:  # an int beyond the float range (YAML's ints have no bound)
             raise ParameterError(name, 'must be a finite number', value) from None
+        if math.isnan(number) and field.unset:
+            return math.nan  # the one nan object: dicts of values then compare equal
         if math.isnan(number) or (math.isinf(number) and field.finite):
             raise ParameterError(name, 'must be a finite number', value)
         value = number
@@ -294,8 +299,13 @@ def resolve_preset(spec: str) -> Path:
 
 
 def arm_params(values: Mapping[str, Any]) -> ArmParams:
-    """Build the arm constants from schema values."""
+    """Build the arm constants from schema values: the ones the controller's law uses."""
     return ArmParams.from_values(values)
+
+
+def plant_params(values: Mapping[str, Any]) -> ArmParams:
+    """Build the simulated arm's constants: arm.* with the plant.* overrides that are set."""
+    return PlantOverrides.from_values(values).apply(arm_params(values))
 
 
 def defaults() -> dict[str, Any]:

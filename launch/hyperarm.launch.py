@@ -32,9 +32,9 @@ def generate_launch_description() -> LaunchDescription:
     record = ParameterValue(LaunchConfiguration('record'), value_type=bool)
     return LaunchDescription([
         DeclareLaunchArgument(
-            'params_file', default_value=os.path.join(share, 'params', 'stable.yaml'),
+            'params_file', default_value=os.path.join(share, 'params', 'gravity.yaml'),
             description='ROS params file with the /**, hyperarm_sim and hyperarm_controller '
-                        'sections (default: the certified-stable preset)'),
+                        'sections (default: the certified-stable preset with gravity on)'),
         DeclareLaunchArgument(
             'namespace', default_value='',
             description='namespace of the arm: every topic and service moves into it'),

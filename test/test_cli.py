@@ -44,6 +44,27 @@ def test_certify_set_overrides_reach_the_model(capsys):
     assert margins['remark2_k1'] == pytest.approx(30.0 - 3.375)
 
 
+def test_a_plant_override_moves_the_simulated_arm_and_not_the_law(capsys):
+    plant = ('--set', 'plant.elastic=4.5', '--set', 'plant.bending_stiffness=1.35')
+    _, out, _ = run_cli(capsys, 'certify', 'gravity', '--json', *plant)
+    data = json.loads(out)
+    _, out, _ = run_cli(capsys, 'certify', 'gravity', '--json')
+    nominal = json.loads(out)
+    # The certificate is the law's, on the arm it assumes; the plant's loop is beside it.
+    assert data['spectral_abscissa'] == nominal['spectral_abscissa']
+    assert nominal['plant_overrides'] == {} and nominal['plant_spectral_abscissa'] is None
+    assert data['plant_overrides'] == {'arm.bending_stiffness': 1.35, 'arm.elastic': 4.5}
+    assert data['plant_spectral_abscissa'] != data['spectral_abscissa']
+    # The simulation runs the plant: it settles where the plant's rest point says, not the law's.
+    _, out, _ = run_cli(capsys, 'simulate', 'gravity', '--duration', '25', '--json',
+                        '--set', 'grid.nodes=51', *plant)
+    run = json.loads(out)
+    _, out, _ = run_cli(capsys, 'simulate', 'gravity', '--duration', '25', '--json',
+                        '--set', 'grid.nodes=51')
+    assert run['final_e'] == pytest.approx(run['predicted_final_e'], abs=2e-3)
+    assert abs(run['final_e'] - json.loads(out)['final_e']) > 1e-2
+
+
 def test_simulate_json_and_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'simulate', 'stable', '--duration', '8', '--json',
                            '--set', 'grid.nodes=51', '--out', str(tmp_path))
@@ -80,6 +101,9 @@ BAD_INPUTS = [
     (['certify', 'stable', '--set', 'tau_limit=-1'], 'tau_limit'),
     (['certify', 'stable', '--set', 'no_such=1'], 'no_such'),
     (['certify', 'stable', '--set', 'k1'], '--set'),
+    (['certify', 'stable', '--set', 'plant.inertia_density=-1'], 'plant.inertia_density'),
+    (['certify', 'stable', '--set', 'plant.gravity_model=lunar'], 'plant.gravity_model'),
+    (['certify', 'stable', '--set', 'plant.bending_stiffness=150'], 'CFL'),
     (['certify', 'no/such/preset.yaml'], 'no/such/preset.yaml'),
     (['certify', 'no_such_preset'], 'no_such_preset'),
     (['simulate', 'stable', '--duration', '-3'], '--duration'),

@@ -687,7 +687,7 @@ def read_or_refuse(path) -> dict | ParameterError:
         return err
     for name, value in values.items():
         assert name in FIELDS
-        assert coerce(name, value) == value
+        assert coerce(name, value) is value or coerce(name, value) == value  # nan: unset
     return values
 
 

@@ -13,7 +13,7 @@ from catkin_pkg.package import parse_package
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PRESETS = {'paper_section4.yaml', 'describing_function.yaml', 'stable.yaml'}
+PRESETS = {'paper_section4.yaml', 'describing_function.yaml', 'stable.yaml', 'gravity.yaml'}
 
 
 def colcon(*args: str, cwd: Path) -> subprocess.CompletedProcess:

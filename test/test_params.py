@@ -91,7 +91,8 @@ def test_every_schema_field_is_a_dataclass_field_with_the_same_default_and_metad
             declared.setdefault(p.name, []).append(p)
             field = FIELDS[p.name]
             owner_field = {f.name: f for f in fields(p.owner)}[p.attribute]
-            assert field.default == owner_field.default == p.default, p.name
+            # nan is an unset field's default, and nan != nan: compare representations
+            assert repr(field.default) == repr(owner_field.default) == repr(p.default), p.name
             spec = spec_of(owner_field)
             assert (field.doc, field.live, field.low, field.high, field.rule) == (
                 spec.doc, spec.live, spec.low, spec.high, spec.rule), p.name

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+from hyperarm_control.law.presets import Preset
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, MOMENT_TOPIC, read_bag,
                                                  STATE_TOPIC)
 import numpy as np
@@ -32,7 +33,7 @@ def children_of(run_dir: Path) -> list[str]:
     return found.stdout.split()
 
 
-def test_demo_is_lockstep_by_default_and_recorded_from_the_first_state(tmp_path):
+def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_state(tmp_path):
     proc = subprocess.run([EXE, 'demo', '--duration', '2', '--json', '--out',
                            str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
                           text=True, timeout=300)
@@ -42,6 +43,10 @@ def test_demo_is_lockstep_by_default_and_recorded_from_the_first_state(tmp_path)
     assert (tmp_path / 'metadata.yaml').is_file()
     assert summary['lost_commands'] == 0 and summary['answered_commands'] == 2001
     assert summary['duration_s'] == pytest.approx(2.0) and summary['mode'] == 'lockstep'
+    # The default preset has gravity on; the controller's diagnostics saw it load the arm.
+    eta = Preset.load('gravity').model.gravity.eta
+    assert summary['eta'] == pytest.approx(eta) and eta > 0.0
+    assert 0.1 * eta < summary['gravity_ratio_max'] < eta
     assert (tmp_path / 'error.png').is_file() and not children_of(tmp_path)
     tracking = np.load(tmp_path / 'tracking.npz')
     assert tracking['t'][0] == 0.0 and tracking['t'][-1] == pytest.approx(2.0, abs=0.011)

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.law.presets import Preset
-from hyperarm_control.law.stability import Certificate, certify
+from hyperarm_control.law.stability import (Certificate, certify, closed_loop_spectrum,
+                                            Spectrum)
 from hyperarm_sim.physics.simulate import simulate, SimulationResult
 import numpy as np
 
@@ -20,6 +21,16 @@ class ClosedLoopRun:
     certificate: Certificate
     e_dot: np.ndarray
     lyapunov: np.ndarray
+    plant_spectrum: Spectrum | None = None
+    """The closed loop on the simulated arm, when plant.* overrides make it differ from the
+    arm the law and the certificate assume; None otherwise."""
+
+    @property
+    def predicted_final_e(self) -> float:
+        """Return e at the rest point of the simulated arm under the law."""
+        if self.plant_spectrum is None:
+            return self.certificate.equilibrium.closed_loop_final_e
+        return float(self.preset.law.error(self.plant_spectrum.equilibrium))
 
     def summary(self) -> dict:
         """Return the figures that ``hyperarm simulate --json`` prints."""
@@ -35,10 +46,20 @@ class ClosedLoopRun:
             'diverged': r.diverged,
             'wall_s': r.wall_s,
             'real_time_factor': duration / r.wall_s if r.wall_s > 0 else float('inf'),
-            'predicted_final_e': self.certificate.equilibrium.closed_loop_final_e,
+            'predicted_final_e': self.predicted_final_e,
             'certified_stable': self.certificate.stable,
             'spectral_abscissa': self.certificate.spectrum.abscissa,
+            'plant_overrides': plant_overrides(self.preset),
+            'plant_spectral_abscissa': None if self.plant_spectrum is None
+            else self.plant_spectrum.abscissa,
         }
+
+
+def plant_overrides(preset: Preset) -> dict:
+    """Return the plant.* constants that differ from arm.*, by dotted arm name."""
+    arm, plant = preset.arm, preset.plant
+    return {f'arm.{name}': getattr(plant, name) for name in vars(arm)
+            if getattr(plant, name) != getattr(arm, name)}
 
 
 def run_closed_loop(preset: Preset, duration: float, progress: bool | None = None
@@ -49,7 +70,8 @@ def run_closed_loop(preset: Preset, duration: float, progress: bool | None = Non
                       preset.sim.steps_per_tick, law.feedback, preset.output,
                       law.y_desired, progress=progress)
     certificate = certify(model, law)
+    plant = None if preset.plant_model is model else closed_loop_spectrum(preset.plant_model, law)
     e_dot = preset.output(result.q_t)
     e_ddot = error_acceleration(model, law, result.q, result.q_t, result.tau)
     v = lyapunov(certificate.weights, preset.arm.inertia_density, result.e, e_dot, e_ddot)
-    return ClosedLoopRun(preset, result, certificate, e_dot, v)
+    return ClosedLoopRun(preset, result, certificate, e_dot, v, plant)

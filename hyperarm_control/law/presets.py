@@ -8,8 +8,8 @@ from typing import Any, Iterable, Mapping
 
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
-from hyperarm_sim.params import (coerce, defaults, parse_override, read_params_file,
-                                 resolve_preset)
+from hyperarm_sim.params import (coerce, defaults, parse_override, plant_params,
+                                 read_params_file, resolve_preset)
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
@@ -54,8 +54,13 @@ class Preset:
 
     @cached_property
     def arm(self) -> ArmParams:
-        """Arm constants."""
+        """Arm constants: the ones the controller's law and the certificate use."""
         return ArmParams.from_values(self.values)
+
+    @cached_property
+    def plant(self) -> ArmParams:
+        """Simulated arm constants: :attr:`arm` with the plant.* overrides."""
+        return plant_params(self.values)
 
     @cached_property
     def grid(self) -> Grid:
@@ -64,8 +69,13 @@ class Preset:
 
     @cached_property
     def model(self) -> ArmModel:
-        """Semi-discrete arm model."""
+        """Semi-discrete arm model, as the controller's law believes it."""
         return ArmModel(self.arm, self.grid)
+
+    @cached_property
+    def plant_model(self) -> ArmModel:
+        """Semi-discrete model of the simulated arm; :attr:`model` without plant.* overrides."""
+        return self.model if self.plant == self.arm else ArmModel(self.plant, self.grid)
 
     @cached_property
     def sim(self) -> SimSettings:
@@ -74,8 +84,8 @@ class Preset:
 
     @cached_property
     def stepper(self) -> VerletStepper:
-        """Time stepper; dt meets the CFL check before any other rule on dt."""
-        stepper = VerletStepper(self.model, self.values['dt'])
+        """Time stepper of the simulated arm; dt meets its CFL check before any other rule."""
+        stepper = VerletStepper(self.plant_model, self.values['dt'])
         self.sim  # noqa: B018 - then control_period against dt
         return stepper
 

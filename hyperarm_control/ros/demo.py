@@ -4,7 +4,7 @@
 ``hyperarm demo``: the simulator and the controller as separate processes over DDS.
 
 The demo starts the recorder, then both nodes, on one params file, watches the loop through
-/hyperarm/tracking and the simulator's /diagnostics from a small node of its own, and ends
+/hyperarm/tracking and both nodes' /diagnostics from a small node of its own, and ends
 every process it started, on success, on error and on Ctrl-C.
 """
 
@@ -19,8 +19,9 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
-from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, RECORDER_NODE,
-                                    SIM_LOOP_STATUS, SIM_NODE, status_name, TRACKING)
+from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, GRAVITY_STATUS,
+                                    RECORDER_NODE, SIM_LOOP_STATUS, SIM_NODE, status_name,
+                                    TRACKING)
 from hyperarm_sim.params import section_key
 from hyperarm_sim.ros.loop_thread import loop_node_name
 import numpy as np
@@ -52,6 +53,11 @@ class Observed:
     tau: list[float] = field(default_factory=list)
     sim_diagnostics: dict[str, str] = field(default_factory=dict)
     diagnostics_seen: int = 0
+    gravity_ratio_max: float = 0.0
+    """Largest ||h(q)|| / ||q|| the controller reported during the run."""
+    eta: float = float('nan')
+    """The controller's gravity bound eta of (2.4)."""
+    gravity_reports: int = 0
 
 
 def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record: bool
@@ -65,7 +71,7 @@ def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record
     path = run_dir / 'demo_overrides.yaml'
     path.write_text(yaml.safe_dump({
         section_key(SIM_NODE): {'ros__parameters': sim},
-        section_key(CONTROLLER_NODE): {'ros__parameters': {'diagnostics_period': 1.0}},
+        section_key(CONTROLLER_NODE): {'ros__parameters': {'diagnostics_period': 0.5}},
         section_key(RECORDER_NODE): {'ros__parameters': {'output': str(run_dir)}}}))
     return path
 
@@ -120,11 +126,20 @@ class _Watcher:
         seen.tau.append(msg.data[5])
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        seen = self.seen
         for status in msg.status:
             if status.name == status_name(SIM_NODE, SIM_LOOP_STATUS):
-                self.seen.sim_diagnostics = {kv.key: kv.value for kv in status.values}
-                self.seen.sim_diagnostics['message'] = status.message
-                self.seen.diagnostics_seen += 1
+                seen.sim_diagnostics = {kv.key: kv.value for kv in status.values}
+                seen.sim_diagnostics['message'] = status.message
+                seen.diagnostics_seen += 1
+            elif status.name == status_name(CONTROLLER_NODE, GRAVITY_STATUS):
+                values = {kv.key: kv.value for kv in status.values}
+                try:
+                    ratio, seen.eta = float(values['observed_ratio']), float(values['eta'])
+                except (KeyError, ValueError):
+                    continue  # another writer's status of that name: not the controller's
+                seen.gravity_ratio_max = max(seen.gravity_ratio_max, ratio)
+                seen.gravity_reports += 1
 
     def tracking_matched(self) -> bool:
         """Whether this node's tracking reader is matched to the controller's writer."""
@@ -222,8 +237,9 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                     watch(elapsed, seen, pids)
                 return elapsed >= duration
             watcher.spin_until(done, duration + 60, procs, f'{duration:g} s of the loop')
-        marker = seen.diagnostics_seen
-        watcher.spin_until(lambda: seen.diagnostics_seen > marker, 10, procs,
+        marker, reports = seen.diagnostics_seen, seen.gravity_reports
+        watcher.spin_until(lambda: seen.diagnostics_seen > marker
+                           and seen.gravity_reports > reports, 10, procs,
                            'the final loop statistics')
     finally:
         _stop(procs)
@@ -268,5 +284,7 @@ def summarise(seen: Observed, lockstep: bool) -> dict:
         'answered_commands': int(diag.get('answered_commands', 0)),
         'watchdog_events': int(diag.get('watchdog_events', 0)),
         'wall_s': float(diag.get('wall_s', 'nan')),
+        'gravity_ratio_max': seen.gravity_ratio_max,
+        'eta': seen.eta,
         'bag': None,
     }

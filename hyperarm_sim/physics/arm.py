@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Physical constants of the arm, equation (2.1): I_rho q_tt = EI q_ss - b q_t + c q - h(q)."""
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 import math
 from typing import ClassVar
 
@@ -46,3 +46,40 @@ class ArmParams(Settings):
         lambda, the equilibrium check of q_d = A cos(k s) with lam = k^2.
         """
         return self.elastic - lam * self.bending_stiffness
+
+
+@dataclass(frozen=True)
+class PlantOverrides(Settings):
+    """
+    The simulated arm where it differs from arm.*, the constants the controller's law uses.
+
+    Only the simulator reads these (they live in its own params-file section), so a run can
+    put a law designed for one arm on another: the plant whose constants are known only
+    roughly. Unset (nan, or '' for the gravity model) takes the arm.* value. The length stays
+    the arm's: the law's weighted output is defined on the same grid as the plant.
+    """
+
+    PREFIX: ClassVar[str] = 'plant.'
+
+    inertia_density: float = param(math.nan, "the plant's I_rho [kg m]; nan: arm.inertia_density",
+                                   above=0.0, unset=True)
+    bending_stiffness: float = param(math.nan, "the plant's EI [N m^2]; nan: "
+                                     'arm.bending_stiffness', above=0.0, unset=True)
+    damping: float = param(math.nan, "the plant's b [N m s/rad per m]; nan: arm.damping",
+                           unset=True)
+    elastic: float = param(math.nan, "the plant's c [N m/rad per m]; nan: arm.elastic",
+                           unset=True)
+    rho_g: float = param(math.nan, "the plant's rho g [N/m]; nan: arm.rho_g", at_least=0.0,
+                         unset=True)
+    gravity_model: str = param('', "the plant's gravity model; '': arm.gravity_model",
+                               choices=('',) + tuple(sorted(GRAVITY_MODELS)), unset=True)
+
+    def changes(self) -> dict[str, float | str]:
+        """Return the overrides that are set, by ArmParams field name."""
+        return {name: value for name, value in asdict(self).items()
+                if value == value and value != ''}  # nan != nan: unset
+
+    def apply(self, arm: ArmParams) -> ArmParams:
+        """Return ``arm`` with the overrides that are set."""
+        changes = self.changes()
+        return replace(arm, **changes) if changes else arm

@@ -22,7 +22,7 @@ from hyperarm_sim.interface import (BACKBONE, CLOCK, COMMAND, DIAGNOSTICS, EVENT
                                     LOOP_QOS, SIM_LOOP_STATUS, SIM_NODE, STATE, status_name,
                                     TENDON_MOMENT)
 from hyperarm_sim.loop.sim_loop import LoopSettings, SimLoop
-from hyperarm_sim.params import arm_params, defaults, SimSettings
+from hyperarm_sim.params import defaults, plant_params, SimSettings
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
@@ -52,7 +52,7 @@ class SimNode(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         values = defaults()
         values.update(declare_schema(self, SIM_NODE))
-        arm = arm_params(values)
+        arm = plant_params(values)  # the simulated arm: arm.* with the plant.* overrides
         model = ArmModel(arm, Grid(arm.length, values['grid.nodes']))
         stepper = VerletStepper(model, values['dt'])  # the CFL rule first
         settings = LoopSettings.from_values(values)
