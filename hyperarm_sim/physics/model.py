@@ -134,7 +134,11 @@ class ArmModel:
         if self.gravity.name == 'none':  # affine: one linear solve
             return np.linalg.solve(jacobian(q0), -residual(np.zeros(self.nodes)))
         solution = optimize.root(residual, q0, jac=jacobian, method='hybr')
-        if not solution.success:
+        # hybr reports 'not making good progress' once its steps reach round-off, as they do
+        # at once when the load is nearly affine (rho_g -> 0): judge by the residual too.
+        start = float(np.max(np.abs(residual(q0))))
+        if not (solution.success
+                or np.max(np.abs(residual(solution.x))) <= 1e-10 * max(start, 1.0)):
             raise RuntimeError(f'no equilibrium found: {solution.message}')
         return solution.x
 
