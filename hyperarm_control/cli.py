@@ -142,8 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _print_certificate(preset, certificate) -> None:
-    data = certificate.to_dict()
+def _print_certificate(data: dict, preset) -> None:
     print(f'params: {preset.source}')
     print(f'full closed loop: {"STABLE" if data["stable"] else "UNSTABLE"}  '
           f'(spectral abscissa {data["spectral_abscissa"]:+.6g} 1/s, '
@@ -157,6 +156,12 @@ def _print_certificate(preset, certificate) -> None:
               f'   {c["equation"]}')
     w = data['lyapunov_weights']
     print(f'alpha, beta, gamma (searched): {w["alpha"]:.4g}, {w["beta"]:.4g}, {w["gamma"]:.4g}')
+    bound, check = data['remark1'], data['lyapunov_check']
+    print(f'Remark 1 at these weights: V(t) <= V(0) exp(-{bound["guaranteed_rate"]:.4g} t) '
+          f'(m* {bound["m_star"]:.4g}, M* {bound["M_star"]:.4g}); along the exact e-dynamics '
+          f'V is {"" if check["v_positive_definite"] else "NOT "}positive definite and dV/dt '
+          f'is {"" if check["v_dot_negative_definite"] else "NOT "}negative definite '
+          f'(largest eigenvalue {check["v_dot_max_eigenvalue"]:+.4g})')
     r = data['desired_equilibrium_residual']
     print(f'q_d under tau_d: interior residual {r["interior_l2"]:.4g} N m/m, tip mismatch '
           f'{r["tip_moment"]:+.4g} N m -> steady e {r["predicted_final_e"]:+.6g} predicted')
@@ -335,15 +340,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == 'certify':
             from hyperarm_control.law.presets import Preset
+            from hyperarm_control.law.proof_check import proof_report
             from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
             data = certificate.to_dict()
+            data.update(proof_report(preset.model, preset.law, certificate.weights))
             data.update(_plant_certificate(preset))
             if args.json:
                 print(json.dumps(data))
             else:
-                _print_certificate(preset, certificate)
+                _print_certificate(data, preset)
                 if data['plant_overrides']:
                     print(f'simulated plant (plant.*): {_overrides(data)}: '
                           f'{"STABLE" if data["plant_stable"] else "UNSTABLE"} under this law '

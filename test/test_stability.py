@@ -2,7 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The certificates against time simulation, and the paper's conditions as printed."""
 
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.lyapunov import lyapunov
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
 from hyperarm_control.law.stability import certify, closed_loop_spectrum, desired_equilibrium
 from hyperarm_sim.physics.stepper import ArmState
 import numpy as np
@@ -99,3 +102,41 @@ def test_gravity_enters_the_bounds(stable):
     base = {c.name: c.margin for c in light.conditions}
     assert margin['theorem1_k1'] == pytest.approx(base['theorem1_k1'] - 2.0)
     assert margin['error_stiffness'] == pytest.approx(base['error_stiffness'] - 2.0)
+
+
+def test_remark1_bound_holds_on_the_stable_run_and_is_far_below_the_true_rate(stable):
+    run = run_closed_loop(stable, 10.0)
+    bound = exponential_bound(stable.model, stable.law, run.certificate.weights)
+    assert bound.m_star > 0.0 and bound.rate > 0.0
+    v, t = run.lyapunov, run.result.t
+    assert np.all(v <= v[0] * np.exp(-bound.rate * t) * (1 + 1e-9))
+    # A sound bound cannot beat the decay it bounds: V ~ e^2 decays at twice e's rate.
+    assert bound.rate < 2.0 * run.certificate.error.rate
+
+
+def test_lyapunov_forms_match_v_and_its_derivative_along_a_simulated_error(stable):
+    run = run_closed_loop(stable, 4.0)
+    check = lyapunov_check(stable.model, stable.law, run.certificate.weights)
+    # V along the run (from the simulated e, e', e'') against the form: e settles at e*, so
+    # compare in the deviations x - x*, where the exact error dynamics are homogeneous.
+    e_star = run.certificate.equilibrium.closed_loop_final_e
+    x = np.stack([run.result.e - e_star, run.e_dot], axis=1)
+    v_form = np.einsum('ti,ij,tj->t', x, check.v_form, x)
+    v_run = lyapunov(run.certificate.weights, stable.arm.inertia_density, x[:, 0], x[:, 1],
+                     np.gradient(run.e_dot, run.result.t))
+    assert np.max(np.abs(v_form - v_run)[5:-5]) < 2e-3 * np.max(np.abs(v_run))
+
+
+def test_the_papers_conditions_hold_while_v_is_no_lyapunov_function_of_e(stable):
+    """Theorem 1's proof: (3.5)-(3.7) and (3.17) hold, yet dV/dt is indefinite along e."""
+    for preset in (stable, Preset.load('describing_function')):
+        cert = certify(preset.model, preset.law)
+        assert all(c.holds for c in cert.conditions) and cert.error.stable
+        check = lyapunov_check(preset.model, preset.law, cert.weights)
+        assert check.v_dot_max_eigenvalue > 0.0
+        # The direction where V grows, followed for a moment along the exact dynamics.
+        direction = np.linalg.eigh(check.v_dot_form)[1][:, -1]
+        a = np.array([[0.0, 1.0], [-cert.error.stiffness, -cert.error.damping]]) \
+            / np.array([[1.0], [preset.arm.inertia_density]])
+        later = direction + 1e-6 * a @ direction
+        assert later @ check.v_form @ later > direction @ check.v_form @ direction

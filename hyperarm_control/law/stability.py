@@ -82,6 +82,21 @@ class LyapunovWeights:
     gamma: float
 
 
+def proof_coefficients(model: ArmModel, law: PDLaw, alpha, beta, gamma) -> tuple:
+    """
+    Return X, P, Q of (3.17) as printed: dV/dt < X |e'||e| - P e'^2 - Q e^2.
+
+    X carries lambda b where (3.7) has gamma b; the printed form is kept. Arrays broadcast.
+    """
+    arm, k1, k2 = model.arm, law.gains.k1, law.gains.k2
+    lam = law.output.lam_continuous
+    inertia, b, eta = arm.inertia_density, arm.damping, model.gravity.eta
+    cross = alpha + arm.net_elastic(lam) - lam * b - beta * k1 - gamma * k2 + beta * eta
+    p = beta * b - gamma * inertia + beta * k2
+    q = gamma * k1_margin(model, law, lam)
+    return cross, p, q
+
+
 def _paper_margins(model: ArmModel, law: PDLaw, alpha, beta, gamma) -> dict:
     """
     (margin, scale) of (3.5)-(3.7) and (3.17); arrays broadcast over candidate weights.
@@ -102,11 +117,8 @@ def _paper_margins(model: ArmModel, law: PDLaw, alpha, beta, gamma) -> dict:
                 alpha + abs(c_hat) + gamma * abs(b) + beta * abs(k1) + gamma * abs(k2)
                 + beta * eta),
     }
-    # (3.17) as printed: X |e'||e| - P e'^2 - Q e^2, X with lambda b (not gamma b as in 3.7).
-    # It is negative definite on |e|, |e'| >= 0 iff P > 0, Q > 0 and max(X, 0)^2 < 4 P Q.
-    cross = alpha + c_hat - lam * b - beta * k1 - gamma * k2 + beta * eta
-    p = beta * b - gamma * inertia + beta * k2
-    q = gamma * k1_margin(model, law, lam)
+    # (3.17) is negative definite on |e|, |e'| >= 0 iff P > 0, Q > 0 and max(X, 0)^2 < 4 P Q.
+    cross, p, q = proof_coefficients(model, law, alpha, beta, gamma)
     definite = np.where((p > 0) & (q > 0), 4.0 * p * q - np.maximum(cross, 0.0) ** 2,
                         np.minimum(p, q))
     margins['3.17'] = (definite, np.where((p > 0) & (q > 0), 4.0 * p * q + cross**2,
