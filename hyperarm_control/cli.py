@@ -14,6 +14,8 @@ from typing import Sequence
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
+from hyperarm_control.study import nyquist_command
+from hyperarm_control.study.nyquist import NyquistMismatch
 from hyperarm_sim.errors import ParameterError
 import numpy as np
 
@@ -30,6 +32,7 @@ examples:
   hyperarm certify stable --set k1=30 --json
   hyperarm simulate stable --duration 20 --out runs/stable
   hyperarm demo --json                       sim and controller over DDS, 10 s, recorded
+  hyperarm nyquist describing_function --plot nyq.png   Remark 3: P, N, Z computed
   hyperarm analyze runs/<timestamp> --plots runs/<timestamp>/plots
 """
 
@@ -139,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
         'into a complete MCAP file with its summary and metadata.yaml. The original file is '
         'kept as *.mcap.truncated. A complete bag is left alone.')
     recover.add_argument('bag', metavar='BAG', type=Path, help='bag directory')
+    nyquist_command.add_parser(commands, _add_params)
     return parser
 
 
@@ -334,6 +338,11 @@ def _recover(args) -> int:
     return 0
 
 
+STUDIES = {'nyquist': nyquist_command}
+ComputationError = NyquistMismatch
+"""The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hyperarm`` console script."""
     args = build_parser().parse_args(argv)
@@ -362,6 +371,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _analyze(args)
         if args.command == 'recover':
             return _recover(args)
+        if args.command in STUDIES:
+            return STUDIES[args.command].run(args)
         if args.out is None:
             args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
         if args.offline:
@@ -374,6 +385,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         print(f'hyperarm {args.command}: error: {err.filename or ""}: {err.strerror}',
               file=sys.stderr)
+        return 1
+    except ComputationError as err:  # a numerical self-check failed: a bug, said in a line
+        print(f'hyperarm {args.command}: internal error: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f'hyperarm {args.command}: interrupted; every process it started is stopped',

@@ -1,0 +1,108 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Figures 4 and 5 of the paper: polar (Nyquist) plots of G_SA(j w), (3.29).
+
+Each figure has two panels: the whole curve, and a close-up of the critical point -1, where
+the encirclements are decided. w >= 0 is drawn solid with arrows for increasing w, w <= 0
+(the mirror image) dashed. The legend gives each curve's computed verdict P, N, Z.
+"""
+
+from pathlib import Path
+from typing import Sequence
+
+from hyperarm_control.study.nyquist import frequency_response, SegmentResult
+from matplotlib.figure import Figure
+import numpy as np
+
+ZOOM_HALF_WIDTH = 2.5
+"""Half width of the close-up around -1."""
+ARROWS = 4
+
+
+def _frequencies(result: SegmentResult) -> np.ndarray:
+    """Return w >= 0, log spaced over the roots' decades, dense near each pole's Im."""
+    verdict = result.verdict
+    roots = np.array(verdict.open_loop_poles + verdict.closed_loop_roots, dtype=complex)
+    sizes = np.abs(roots[np.abs(roots) > 0]) if roots.size else np.array([1.0])
+    sizes = sizes if sizes.size else np.array([1.0])
+    low, high = np.log10(sizes.min()) - 3.0, np.log10(sizes.max()) + 3.0
+    parts = [np.zeros(1), np.logspace(low, high, 3000)]
+    for root in roots:
+        if root.imag > 0.0:
+            parts.append(root.imag + abs(root.real) * np.tan(np.linspace(-1.5, 1.5, 201)))
+    w = np.unique(np.concatenate(parts))
+    return w[w >= 0.0]
+
+
+def _verdict_text(result: SegmentResult) -> str:
+    v = result.verdict
+    state = 'stable' if v.closed_loop_stable else 'UNSTABLE'
+    return (f'P = {v.open_loop_unstable_poles}, N = {v.encirclements}, '
+            f'Z = {v.closed_loop_unstable_roots}: {state}')
+
+
+def _arrows(ax, curve: np.ndarray, colour, window=None) -> None:
+    """Draw ARROWS arrowheads, evenly along the visible arc of ``curve``, towards larger w."""
+    visible = np.ones(curve.size, dtype=bool)
+    if window is not None:
+        (x0, x1), (y0, y1) = window
+        visible = (curve.real > x0) & (curve.real < x1) & (curve.imag > y0) & (curve.imag < y1)
+    # Only steps with both ends in view count, so an arrow never spans a gap of the curve.
+    steps = np.abs(np.diff(curve)) * (visible[:-1] & visible[1:])
+    arc = np.concatenate(([0.0], np.cumsum(steps)))
+    if arc[-1] <= 0.0:
+        return
+    for fraction in (np.arange(ARROWS) + 0.5) / ARROWS:
+        i = int(np.searchsorted(arc, fraction * arc[-1]))
+        i = min(max(i, 1), curve.size - 1)
+        start, end = curve[i - 1], curve[i]
+        if start == end or steps[i - 1] == 0.0:
+            continue
+        ax.annotate('', xy=(end.real, end.imag), xytext=(start.real, start.imag),
+                    arrowprops={'arrowstyle': '-|>', 'color': colour, 'lw': 1.2,
+                                'mutation_scale': 14})
+
+
+def polar_figure(results: Sequence[SegmentResult], labels: Sequence[str],
+                 title: str) -> Figure:
+    """Return the polar plots of G_SA(j w) of ``results``, one labelled curve each."""
+    fig = Figure(figsize=(12.0, 5.4))
+    whole, zoom = fig.subplots(1, 2)
+    window = ((-1.0 - ZOOM_HALF_WIDTH, -1.0 + ZOOM_HALF_WIDTH),
+              (-ZOOM_HALF_WIDTH, ZOOM_HALF_WIDTH))
+    colours = [f'C{i}' for i in range(len(results))]
+    for result, label, colour in zip(results, labels, colours):
+        w = _frequencies(result)
+        curve = frequency_response(result.verdict.numerator, result.verdict.denominator, w)
+        text = f'{label}: {_verdict_text(result)}'
+        for ax, arrow_window in ((whole, None), (zoom, window)):
+            ax.plot(curve.real, curve.imag, color=colour, lw=1.6, label=text)
+            ax.plot(curve.real, -curve.imag, color=colour, lw=1.0, ls='--', alpha=0.7)
+            ax.plot(curve.real[0], curve.imag[0], 'o', color=colour, ms=4)
+            _arrows(ax, curve, colour, arrow_window)
+    for ax in (whole, zoom):
+        ax.plot([-1.0], [0.0], marker='x', color='crimson', ms=10, mew=2.5, ls='none',
+                label='(-1, 0)')
+        ax.axhline(0.0, color='0.6', lw=0.8)
+        ax.axvline(0.0, color='0.6', lw=0.8)
+        ax.set_xlabel('Re G_SA(j w)')
+        ax.set_ylabel('Im G_SA(j w)')
+        ax.grid(True, alpha=0.3)
+    whole.set_title('whole curve (solid w >= 0, dashed w <= 0, dot at w = 0)', fontsize=9)
+    zoom.set_xlim(*window[0])
+    zoom.set_ylim(*window[1])
+    zoom.set_aspect('equal', adjustable='box')
+    zoom.set_title('close-up of -1 (N: counter-clockwise turns around it)', fontsize=9)
+    zoom.legend(fontsize=8, loc='upper left', framealpha=0.9)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` to ``path`` at the project's dpi; create the directory."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
