@@ -14,7 +14,7 @@ from typing import Sequence
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
-from hyperarm_control.study import nyquist_command
+from hyperarm_control.study import nyquist_command, robust_command
 from hyperarm_control.study.nyquist import NyquistMismatch
 from hyperarm_sim.errors import ParameterError
 import numpy as np
@@ -79,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
         'linearised, discretised closed loop (the only one that speaks for the shape q). '
         'Exit status 0 either way; "stable" says whether the full loop is.')
     _add_params(certify)
+    robust_command.add_uncertainty_arguments(certify)
 
     simulate = commands.add_parser(
         'simulate', help='run the closed loop offline and summarise it',
@@ -143,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
         'kept as *.mcap.truncated. A complete bag is left alone.')
     recover.add_argument('bag', metavar='BAG', type=Path, help='bag directory')
     nyquist_command.add_parser(commands, _add_params)
+    robust_command.add_parser(commands, _add_params)
     return parser
 
 
@@ -338,7 +340,7 @@ def _recover(args) -> int:
     return 0
 
 
-STUDIES = {'nyquist': nyquist_command}
+STUDIES = {'nyquist': nyquist_command, 'tune': robust_command}
 ComputationError = NyquistMismatch
 """The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
 
@@ -356,6 +358,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             data = certificate.to_dict()
             data.update(proof_report(preset.model, preset.law, certificate.weights))
             data.update(_plant_certificate(preset))
+            report = robust_command.uncertainty_report(preset, args)
+            if report is not None:
+                data['uncertainty'] = report
             if args.json:
                 print(json.dumps(data))
             else:
@@ -364,6 +369,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f'simulated plant (plant.*): {_overrides(data)}: '
                           f'{"STABLE" if data["plant_stable"] else "UNSTABLE"} under this law '
                           f'(spectral abscissa {data["plant_spectral_abscissa"]:+.6g} 1/s)')
+                if report is not None:
+                    print('\n'.join(robust_command.uncertainty_lines(report)))
             return 0
         if args.command == 'simulate':
             return _simulate(args, args.params)
