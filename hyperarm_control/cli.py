@@ -14,7 +14,7 @@ from typing import Sequence
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
-from hyperarm_control.study import nyquist_command, robust_command
+from hyperarm_control.study import nyquist_command, robust_command, sweep_command
 from hyperarm_control.study.nyquist import NyquistMismatch
 from hyperarm_sim.errors import ParameterError
 import numpy as np
@@ -33,6 +33,8 @@ examples:
   hyperarm simulate stable --duration 20 --out runs/stable
   hyperarm demo --json                       sim and controller over DDS, 10 s, recorded
   hyperarm nyquist describing_function --plot nyq.png   Remark 3: P, N, Z computed
+  hyperarm sweep gravity --k1 0:60:64 --k2 0:10:64 --plot map.png   the gain map
+  hyperarm tune gravity --uncertainty rho_g=1:3 EI=10% b=0.4:0.6    robust gains
   hyperarm analyze runs/<timestamp> --plots runs/<timestamp>/plots
 """
 
@@ -144,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
         'kept as *.mcap.truncated. A complete bag is left alone.')
     recover.add_argument('bag', metavar='BAG', type=Path, help='bag directory')
     nyquist_command.add_parser(commands, _add_params)
+    sweep_command.add_parser(commands, _add_params)
     robust_command.add_parser(commands, _add_params)
     return parser
 
@@ -340,7 +343,7 @@ def _recover(args) -> int:
     return 0
 
 
-STUDIES = {'nyquist': nyquist_command, 'tune': robust_command}
+STUDIES = {'nyquist': nyquist_command, 'sweep': sweep_command, 'tune': robust_command}
 ComputationError = NyquistMismatch
 """The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
 

@@ -59,7 +59,7 @@ class Preset:
 
     @cached_property
     def plant(self) -> ArmParams:
-        """Simulated arm constants: :attr:`arm` with the plant.* overrides."""
+        """Constants of the simulated arm: :attr:`arm` with the plant.* overrides."""
         return plant_params(self.values)
 
     @cached_property

@@ -26,7 +26,7 @@ from typing import Callable, Sequence
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
-from hyperarm_control.law.stability import closed_loop_spectrum
+from hyperarm_control.study.loop_spectrum import closed_loop_abscissa
 from hyperarm_sim.config import checked, parameters
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.arm import ArmParams
@@ -63,12 +63,13 @@ _ARM_SPECS = {p.name: p for p in parameters(ArmParams)}
 
 def plant_abscissa(plant_model: ArmModel, law: PDLaw) -> float:
     """
-    Return the spectral abscissa of ``plant_model`` under ``law`` [1/s].
+    Return the spectral abscissa of ``plant_model`` under ``law`` [1/s], exactly and fast.
 
-    The one place this study evaluates a closed loop: switch it to a faster exact solver here
-    and every worst case and gain search follows.
+    The one place this study evaluates a closed loop: the exact split or the certified secular
+    solve of :mod:`hyperarm_control.study.loop_spectrum`, equal to
+    ``closed_loop_spectrum(plant_model, law).abscissa`` (the tests check it against that).
     """
-    return closed_loop_spectrum(plant_model, law).abscissa
+    return closed_loop_abscissa(plant_model, law)
 
 
 def has_equilibrium(plant_model: ArmModel, law: PDLaw) -> bool:

@@ -1,0 +1,127 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The gain map as a picture: the full loop's spectral abscissa over (k1, k2), and settling.
+
+Left: the abscissa on a diverging colour scale centred at 0 (blue decays, red grows), with
+the boundaries of the full loop's stability (abscissa = 0), the exact error dynamics and
+Theorem 1's hypotheses drawn over it, and the preset's own gains marked. Right: the simulated
+2 % settling time of e on its sub-grid, grey where the loop is unstable or was not run.
+"""
+
+from pathlib import Path
+
+from hyperarm_control.study.gain_map import GainMap, SETTLING_MAX_S
+from matplotlib import colormaps, colors
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+import numpy as np
+
+BOUNDARIES = (
+    # (what, line colour, line style, width, legend label); drawn in this order, widest
+    # first, so that boundaries that coincide stay visible one over the other
+    ('abscissa', 'black', '-', 3.2, 'full loop: abscissa = 0'),
+    ('error', 'tab:green', '--', 2.0, 'exact e dynamics stable'),
+    ('theorem1', 'magenta', ':', 2.0, 'Theorem 1 (3.4)-(3.7) hold'),
+    ('remark2', 'tab:orange', '-.', 1.6, 'Remark 2 (3.22) k1 > c + eta'),
+)
+
+
+def _edges(axis: np.ndarray) -> np.ndarray:
+    """Cell edges around equally or unequally spaced centres."""
+    mid = 0.5 * (axis[1:] + axis[:-1])
+    return np.concatenate([[2 * axis[0] - mid[0]], mid, [2 * axis[-1] - mid[-1]]])
+
+
+def _fields(gain_map: GainMap) -> dict[str, np.ndarray]:
+    c = gain_map.conditions
+    return {'abscissa': -gain_map.grid.abscissa, 'error': c.error, 'theorem1': c.theorem1,
+            'remark2': c.remark2}
+
+
+def _draw_boundaries(ax, gain_map: GainMap) -> list[Line2D]:
+    """Draw each region's edge as the 0 contour of its margin; return the legend handles."""
+    k1, k2 = gain_map.k1, gain_map.k2
+    handles = []
+    for key, colour, style, width, label in BOUNDARIES:
+        field = _fields(gain_map)[key]
+        inside = int(np.sum(field > 0.0))
+        if 0 < inside < field.size:
+            ax.contour(k1, k2, field.T, levels=[0.0], colors=[colour], linestyles=[style],
+                       linewidths=width)
+        else:
+            label = f'{label} ({"everywhere" if inside else "nowhere"} here)'
+        handles.append(Line2D([], [], color=colour, ls=style, lw=width, label=label))
+    return handles
+
+
+def _mark_preset(ax, gain_map: GainMap) -> Line2D:
+    k1, k2 = gain_map.preset_gains
+    label = f'preset k1={k1:g}, k2={k2:g}: abscissa {gain_map.preset_abscissa:+.3g} 1/s'
+    inside = gain_map.k1[0] <= k1 <= gain_map.k1[-1] and gain_map.k2[0] <= k2 <= gain_map.k2[-1]
+    if inside:
+        ax.plot([k1], [k2], marker='*', ms=14, color='gold', mec='black', ls='none')
+    else:
+        label += ' (off the map)'
+    return Line2D([], [], marker='*', ms=12, color='gold', mec='black', ls='none', label=label)
+
+
+def _abscissa_norm(values: np.ndarray) -> colors.Normalize:
+    low, high = float(np.min(values)), float(np.max(values))
+    span = max(abs(low), abs(high), 1e-12)
+    return colors.TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3 * span),
+                               vmax=max(high, 1e-3 * span))
+
+
+def gain_map_figure(gain_map: GainMap, title: str = '') -> Figure:
+    """Return the heat map (and the settling panel when settling was simulated)."""
+    panels = 2 if gain_map.settling is not None else 1
+    fig = Figure(figsize=(6.6 * panels + 0.4, 5.6))
+    axes = [fig.add_subplot(1, panels, p + 1) for p in range(panels)]
+    k1, k2 = gain_map.k1, gain_map.k2
+    ax = axes[0]
+    norm = _abscissa_norm(gain_map.grid.abscissa)
+    mesh = ax.pcolormesh(_edges(k1), _edges(k2), gain_map.grid.abscissa.T, cmap='RdBu_r',
+                         norm=norm, shading='flat')
+    # each half of the scale gets its own ticks: the two halves span very different ranges
+    ticks = np.unique(np.concatenate([np.linspace(norm.vmin, 0.0, 3),
+                                      np.linspace(0.0, norm.vmax, 4)]))
+    bar = fig.colorbar(mesh, ax=ax, ticks=ticks,
+                       label='spectral abscissa of the full loop [1/s]')
+    bar.ax.set_yticklabels([f'{t:+.3g}' for t in ticks])
+    handles = _draw_boundaries(ax, gain_map) + [_mark_preset(ax, gain_map)]
+    ax.set_title(f'full closed loop, {gain_map.nodes} nodes ({gain_map.grid.method}, '
+                 f'{gain_map.grid.fallbacks} fallbacks)', fontsize=10)
+    if panels == 2:
+        settling = gain_map.settling
+        s1, s2 = settling.stride
+        sub = settling.times[::s1, ::s2]
+        cmap = colormaps['viridis'].with_extremes(bad='0.8')
+        right = axes[1]
+        shown = right.pcolormesh(_edges(k1[::s1]), _edges(k2[::s2]),
+                                 np.ma.masked_invalid(sub).T, cmap=cmap, shading='flat')
+        fig.colorbar(shown, ax=right, label='settling time of e, 2 % band [s]')
+        field = _fields(gain_map)['abscissa']
+        if 0 < np.sum(field > 0.0) < field.size:
+            right.contour(k1, k2, field.T, levels=[0.0], colors=['black'], linewidths=3.2)
+        right.set_title(f'simulated settling of e: {int(settling.simulated.sum())} runs on '
+                        f'every {s1} x {s2} gains\n(grey: unstable, off the sub-grid, or too '
+                        f'slow for a {SETTLING_MAX_S:g} s run)', fontsize=10)
+        _mark_preset(right, gain_map)
+    for axis in axes:
+        axis.set_xlabel('k1 [N m/(rad m)]')
+        axis.set_ylabel('k2 [N m s/(rad m)]')
+        axis.set_xlim(_edges(k1)[[0, -1]])
+        axis.set_ylim(_edges(k2)[[0, -1]])
+    fig.legend(handles=handles, loc='lower center', ncol=3, fontsize=8, frameon=False)
+    fig.suptitle(title or f'gain map of {Path(gain_map.source).stem}', fontsize=12)
+    fig.tight_layout(rect=(0.0, 0.09, 1.0, 1.0))
+    return fig
+
+
+def save_gain_map(path: Path, gain_map: GainMap, title: str = '') -> Path:
+    """Write the gain map figure to ``path`` (PNG at 110 dpi); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    gain_map_figure(gain_map, title).savefig(path, dpi=110)
+    return path

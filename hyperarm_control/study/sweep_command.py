@@ -1,0 +1,148 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""``hyperarm sweep``: the gain map of a preset, as text, JSON and a figure."""
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+DESCRIPTION = (
+    'Map the closed loop over a grid of gains (k1, k2): the spectral abscissa of the full '
+    'linearised loop at every pair (exact: split or certified secular solve, eigvals as '
+    'fallback), where Theorem 1 (3.4)-(3.7) and the exact error-dynamics conditions hold, and '
+    'the simulated 2 % settling time of e on a sub-grid of the stable pairs. '
+    'docs/GAIN_MAP.md explains the method and how to read the map.')
+
+
+def gain_range(text: str) -> tuple[float, float, int]:
+    """Parse LO:HI:N (an argparse type): N >= 2 gains from LO to HI, LO < HI, both finite."""
+    parts = text.split(':')
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f'must be LO:HI:N (got {text!r})')
+    try:
+        low, high = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'LO and HI must be numbers (got {text!r})') from None
+    try:
+        count = int(parts[2])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'N must be an integer (got {text!r})') from None
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise argparse.ArgumentTypeError(f'LO and HI must be finite (got {text!r})')
+    if count < 2:
+        raise argparse.ArgumentTypeError(f'N must be >= 2 (got {text!r})')
+    if not low < high:
+        raise argparse.ArgumentTypeError(f'needs LO < HI (got {text!r})')
+    return low, high, count
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be an integer (got {text!r})') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1 (got {text})')
+    return value
+
+
+def add_parser(commands, add_params) -> None:
+    """
+    Add ``sweep`` to ``commands`` (argparse subparsers with one-line errors).
+
+    ``add_params(parser)`` adds PARAMS, the repeatable --set NAME=VALUE and --json.
+    """
+    from hyperarm_control.study.gain_map import SETTLING_GRID
+    sweep = commands.add_parser('sweep', help='gain map: stability over the (k1, k2) plane',
+                                description=DESCRIPTION)
+    add_params(sweep)
+    sweep.add_argument('--k1', type=gain_range, required=True, metavar='LO:HI:N',
+                       help='k1 axis: N >= 2 gains from LO to HI [N m/(rad m)]')
+    sweep.add_argument('--k2', type=gain_range, required=True, metavar='LO:HI:N',
+                       help='k2 axis: N >= 2 gains from LO to HI [N m s/(rad m)]')
+    sweep.add_argument('--plot', type=Path, metavar='FILE',
+                       help='write the heat map (and the settling panel) to this PNG')
+    sweep.add_argument('--no-settling', dest='settling', action='store_false',
+                       help='skip the settling-time simulations')
+    sweep.add_argument('--settling-grid', type=_positive_int, default=SETTLING_GRID,
+                       metavar='N', help='simulate at most N gains per axis, every '
+                       f'ceil(points / N)-th (default: {SETTLING_GRID})')
+    sweep.add_argument('--method', choices=('auto', 'full'), default='auto',
+                       help="'full' takes eigvals at every pair, the reference "
+                       '(default: auto, the exact fast path)')
+
+
+def _title(args, preset) -> str:
+    name = Path(preset.source).stem
+    return f'gain map of {name}' + (f' with {", ".join(args.overrides)}' if args.overrides
+                                    else '')
+
+
+def _count(mask: np.ndarray) -> str:
+    return f'{int(np.sum(mask))} of {mask.size}'
+
+
+def _print_map(gain_map, written: Path | None) -> None:
+    grid, c, s = gain_map.grid, gain_map.conditions, gain_map.settling
+    k1, k2 = gain_map.k1, gain_map.k2
+    print(f'params: {gain_map.source} ({gain_map.nodes} nodes)')
+    if gain_map.plant:
+        changed = ', '.join(f'{k}={v}' for k, v in gain_map.plant.items())
+        print(f'simulated plant differs from the arm of the law: {changed}; the abscissa and '
+              "the runs are the plant's, the conditions the law's arm's")
+    exactness = {'split': 'exact split', 'full': 'eigvals'}.get(
+        grid.method, f'certified to {grid.error_bound:.2g} 1/s')
+    print(f'gain map: {k1.size} x {k2.size}, k1 {k1[0]:g}..{k1[-1]:g}, k2 {k2[0]:g}..'
+          f'{k2[-1]:g}; method {grid.method} ({exactness}), {grid.fallbacks} fallbacks; '
+          f'{gain_map.wall_s:.3g} s')
+    low = float(np.min(grid.abscissa))
+    floor = np.abs(grid.abscissa - low) <= 1e-9 * max(1.0, abs(low))
+    print(f'full loop stable at {_count(gain_map.stable)} gain pairs; abscissa '
+          f'{low:+.4g}..{np.max(grid.abscissa):+.4g} 1/s, its lowest at {int(floor.sum())} '
+          'pairs')
+    paper, error = c.theorem1 > 0.0, c.error > 0.0
+    print(f'Theorem 1 (3.4)-(3.7) holds at {_count(paper)} (k1 > 0, k2 > 0, '
+          f'k1 > {c.theorem1_k1:.4g}, k2 > {c.error_k2:.4g}); Remark 2 (3.22) at '
+          f'{_count(c.remark2 > 0.0)} (k1 > {c.remark2_k1:.4g})')
+    print(f'exact error dynamics stable at {_count(error)} (k1 > {c.error_k1:.4g}, '
+          f'k2 > {c.error_k2:.4g})')
+    print(f'Theorem 1 holds but the loop is unstable at {int(np.sum(paper & ~gain_map.stable))}'
+          f'; stable outside Theorem 1 at {int(np.sum(~paper & gain_map.stable))}')
+    rest = grid.equilibrium_max_abs_q
+    if rest is not None:
+        print(f'rest shapes linearised at (gravity): max |q*| {np.min(rest):.3g}..'
+              f'{np.max(rest):.3g} rad along k1 (a jump means the equilibrium solve from q_d '
+              'changed branch)')
+    k1_own, k2_own = gain_map.preset_gains
+    print(f'preset gains k1={k1_own:g}, k2={k2_own:g}: abscissa '
+          f'{gain_map.preset_abscissa:+.4g} 1/s')
+    if s is not None:
+        times = s.times[np.isfinite(s.times)]
+        spread = f', {np.min(times):.3g}..{np.max(times):.3g} s' if times.size else ''
+        print(f'settling time of e (2 %): {int(s.simulated.sum())} runs on every '
+              f'{s.stride[0]} x {s.stride[1]} gains{spread}; {s.too_slow} too slow to run, '
+              f'{s.diverged} diverged; {s.wall_s:.3g} s')
+    if written is not None:
+        print(f'wrote {written}')
+
+
+def run(args) -> int:
+    """Run the sweep; print text, or one JSON object with --json. Return the exit code."""
+    from hyperarm_control.law.presets import Preset
+    from hyperarm_control.study.gain_map import gain_axis, gain_map
+    preset = Preset.load(args.params, args.overrides)
+    result = gain_map(preset, gain_axis('k1', *args.k1), gain_axis('k2', *args.k2),
+                      settling=args.settling, settling_grid=args.settling_grid,
+                      method=args.method)
+    written = None
+    if args.plot is not None:
+        from hyperarm_control.study.gain_map_figure import save_gain_map
+        written = save_gain_map(args.plot, result, _title(args, preset))
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    else:
+        _print_map(result, written)
+    return 0
