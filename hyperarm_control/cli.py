@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help='simulated time [s]')
     simulate.add_argument('--out', type=Path, metavar='DIR',
                           help='write state_surface.png (Figure 6), error.png (Figure 7), '
-                          'moment.png and series.npz here')
+                          'moment.png, lyapunov.png (V and Remark 1 bound) and series.npz here')
 
     demo = commands.add_parser(
         'demo', help='the main job: simulator and controller in closed loop over DDS',
@@ -189,6 +189,7 @@ def _plant_certificate(preset) -> dict:
 
 
 def _write_outputs(out: Path, run) -> list[Path]:
+    from hyperarm_control.law.proof_check import exponential_bound
     from hyperarm_control.records import figures
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
@@ -205,6 +206,10 @@ def _write_outputs(out: Path, run) -> list[Path]:
                            run.certificate.equilibrium.closed_loop_final_e,
                            f'tracking weighted error e(t), {label}'),
         figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}'),
+        figures.lyapunov_plot(out / 'lyapunov.png', r.t, run.lyapunov, {
+            'Remark 1 (3.21)': 0.5 * exponential_bound(preset.model, preset.law,
+                                                       run.certificate.weights).rate,
+            'certified e rate': run.certificate.error.rate}, f'V(t) of (3.13), {label}'),
     ]
 
 
@@ -355,11 +360,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == 'certify':
             from hyperarm_control.law.presets import Preset
             from hyperarm_control.law.proof_check import proof_report
+            from hyperarm_control.law.sampled_data import sampled_spectrum
             from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
             data = certificate.to_dict()
             data.update(proof_report(preset.model, preset.law, certificate.weights))
+            data['sampled_data'] = sampled_spectrum(preset).to_dict()
             data.update(_plant_certificate(preset))
             report = robust_command.uncertainty_report(preset, args)
             if report is not None:
@@ -372,6 +379,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f'simulated plant (plant.*): {_overrides(data)}: '
                           f'{"STABLE" if data["plant_stable"] else "UNSTABLE"} under this law '
                           f'(spectral abscissa {data["plant_spectral_abscissa"]:+.6g} 1/s)')
+                sampled = data['sampled_data']
+                print(f'as simulated (law held for {sampled["control_period"]:g} s, '
+                      f'{"plant.*" if data["plant_overrides"] else "the arm"}): '
+                      f'{"STABLE" if sampled["stable"] else "UNSTABLE"}  (one-period spectral '
+                      f'radius {sampled["spectral_radius"]:.6g}, '
+                      f'{sampled["abscissa"]:+.6g} 1/s)')
                 if report is not None:
                     print('\n'.join(robust_command.uncertainty_lines(report)))
             return 0

@@ -65,6 +65,16 @@ def test_a_plant_override_moves_the_simulated_arm_and_not_the_law(capsys):
     assert abs(run['final_e'] - json.loads(out)['final_e']) > 1e-2
 
 
+def test_certify_with_an_uncertain_arm_adds_the_worst_case(capsys):
+    code, out, _ = run_cli(capsys, 'certify', 'stable', '--json', '--set', 'grid.nodes=31',
+                           '--uncertainty', 'EI=10%', '--samples', '2')
+    data = json.loads(out)
+    assert code == 0 and CERTIFY_KEYS <= data.keys()
+    worst = data['uncertainty']
+    assert worst['worst_spectral_abscissa'] >= data['spectral_abscissa']
+    assert set(worst['worst_point']) == {'EI'}
+
+
 def test_simulate_json_and_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'simulate', 'stable', '--duration', '8', '--json',
                            '--set', 'grid.nodes=51', '--out', str(tmp_path))

@@ -60,7 +60,7 @@ def parser() -> cli._Parser:
 
 
 def hyperarm(capsys, *argv: str) -> tuple[int, str, str]:
-    """Run as cli.main will once the lead wires it: ParameterError -> one line, exit 2."""
+    """Run tune, or certify's uncertainty part, as cli.main does: ParameterError -> exit 2."""
     try:
         args = parser().parse_args(list(argv))
         if args.command == 'tune':
@@ -299,7 +299,7 @@ def test_tune_json_and_text(capsys):
 
 
 def test_one_function_evaluates_every_loop(monkeypatch):
-    # The lead switches plant_abscissa to a fast solver in one line: nothing may bypass it.
+    # plant_abscissa picks the solver for the whole study: nothing may bypass it.
     from hyperarm_control.study import uncertainty
     calls = []
 

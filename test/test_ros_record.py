@@ -39,6 +39,8 @@ from std_srvs.srv import Trigger
 pytestmark = pytest.mark.ros
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
 STABLE = ROOT / 'params' / 'stable.yaml'
+DEMO = ROOT / 'params' / 'gravity.yaml'
+"""The demo's default preset, gravity on: the bag's gravity ratio is then not trivially 0."""
 SIM, RECORDER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.recorder_node'
 CONTROLLER = 'hyperarm_control.ros.controller_node'
 ANALYSIS = 'hyperarm_control.ros.analysis_node'
@@ -50,7 +52,7 @@ PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'i
 
 @pytest.fixture(scope='module')
 def lockstep_bag(tmp_path_factory) -> Path:
-    """Record a lockstep run of the stable preset with ``hyperarm demo``."""
+    """Record a lockstep run of the demo's default preset (gravity on) with ``hyperarm demo``."""
     run = tmp_path_factory.mktemp('lockstep')
     proc = subprocess.run([EXE, 'demo', '--lockstep', '--duration', str(DURATION), '--json',
                            '--out', str(run)], env=ros_env(new_domain()), capture_output=True,
@@ -109,7 +111,7 @@ def test_a_recorded_bag_is_in_log_time_order_with_chunks_that_do_not_overlap(loc
 
 
 def test_analyze_of_a_lockstep_bag_equals_the_offline_run(analysed):
-    offline = run_closed_loop(Preset.load('stable'), DURATION).result
+    offline = run_closed_loop(Preset.load(str(DEMO)), DURATION).result
     assert offline.t.size == analysed['states']  # every tick, on both sides
     assert analysed['final_e'] == pytest.approx(offline.e[-1], abs=1e-12)
     assert analysed['settling_time_s'] == pytest.approx(settling_time(offline.t, offline.e),
@@ -121,6 +123,7 @@ def test_analyze_of_a_lockstep_bag_equals_the_offline_run(analysed):
     assert analysed['lost_commands'] == 0 and analysed['watchdog_events'] == 0
     assert analysed['answered_states'] == analysed['states']
     assert 0 < analysed['latency_p50_ms'] < analysed['latency_p99_ms']
+    assert 0.1 * analysed['eta'] < analysed['gravity_ratio'] < analysed['eta']
 
 
 def play(bag: Path, domain: int) -> int:
@@ -157,7 +160,7 @@ def test_playback_into_the_analysis_node_gives_the_numbers_of_analyze(lockstep_b
                                                                       tmp_path):
     domain = new_domain()
     report = tmp_path / 'report.json'
-    with node_process(domain, ANALYSIS, STABLE, params_file=str(STABLE),
+    with node_process(domain, ANALYSIS, DEMO, params_file=str(DEMO),
                       report=str(report)) as node:
         assert play(lockstep_bag, domain) > 0
         with probe(domain) as p:

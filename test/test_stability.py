@@ -2,11 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """The certificates against time simulation, and the paper's conditions as printed."""
 
+from dataclasses import replace
+
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.lyapunov import lyapunov
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
+from hyperarm_control.law.sampled_data import sampled_spectrum
 from hyperarm_control.law.stability import certify, closed_loop_spectrum, desired_equilibrium
+from hyperarm_sim.physics.simulate import simulate
 from hyperarm_sim.physics.stepper import ArmState
 import numpy as np
 import pytest
@@ -140,3 +144,27 @@ def test_the_papers_conditions_hold_while_v_is_no_lyapunov_function_of_e(stable)
             / np.array([[1.0], [preset.arm.inertia_density]])
         later = direction + 1e-6 * a @ direction
         assert later @ check.v_form @ later > direction @ check.v_form @ direction
+
+
+def test_the_sampled_loop_agrees_with_the_continuous_one_when_the_period_is_short(stable):
+    sampled = sampled_spectrum(stable)
+    continuous = closed_loop_spectrum(stable.model, stable.law).abscissa
+    assert sampled.stable and abs(sampled.abscissa - continuous) < 0.01 * abs(continuous)
+
+
+def test_the_sampled_loop_predicts_growth_the_continuous_certificate_misses():
+    """Remark 3's arm, EI 10 % up and b 0.08: (b + k2) T / I_rho = 2.08, past the hold's edge."""
+    preset = Preset.load('describing_function', ['plant.bending_stiffness=1.32',
+                                                 'plant.damping=0.08'])
+    sampled = sampled_spectrum(preset)
+    assert closed_loop_spectrum(preset.plant_model, preset.law).abscissa < -10.0
+    assert not sampled.stable and sampled.abscissa > 1.0
+    # The simulated loop, nudged off its rest point, grows at the predicted rate.
+    rest = closed_loop_spectrum(preset.plant_model, preset.law).equilibrium
+    start = ArmState(rest + 1e-9 * np.sin(np.arange(rest.size)), np.zeros(rest.size))
+    feedback = replace(preset.law.feedback, limit=np.inf)
+    run = simulate(preset.stepper, start, 1.0, preset.sim.steps_per_tick, feedback)
+    deviation = np.linalg.norm(np.hstack([run.q - rest, run.q_t]), axis=1)
+    late = run.t > 0.5
+    growth = np.polyfit(run.t[late], np.log(deviation[late]), 1)[0]
+    assert growth == pytest.approx(sampled.abscissa, rel=0.02)

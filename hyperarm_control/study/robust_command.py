@@ -4,9 +4,10 @@
 CLI glue for an uncertain arm: ``certify --uncertainty`` and ``hyperarm tune``.
 
 ``certify PARAMS --uncertainty SPEC [SPEC ...]`` adds the worst closed loop over the box to the
-certificate (the lead wires :func:`add_uncertainty_arguments`, :func:`uncertainty_report` and
-:func:`uncertainty_lines` into the certify command). ``tune`` searches the gains whose worst
-closed loop over the box decays fastest, and sets the preset's gains beside them.
+certificate (hyperarm_control.cli calls :func:`add_uncertainty_arguments`,
+:func:`uncertainty_report` and :func:`uncertainty_lines` from its certify command). ``tune``
+searches the gains whose worst closed loop over the box decays fastest, and sets the preset's
+gains beside them.
 """
 
 import argparse

@@ -1,0 +1,83 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The loop as it runs: the stepper under a moment held for each control period.
+
+The certificate's spectrum is that of the continuous-time closed loop. The simulator and the
+nodes apply the law once per control period T and hold it (a zero-order hold), and step the
+arm with the Störmer-Verlet scheme in between. When T is not small against the loop's fast
+modes, the two differ: derivative feedback held for one period stops damping when
+(b + k2) T / I_rho nears 2. The one-period map of the simulated loop, linearised at its rest
+point, is what a lockstep run (offline or over DDS) iterates, so its eigenvalues decide.
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import closed_loop_spectrum
+from hyperarm_sim.physics.stepper import ArmState
+import numpy as np
+
+PERTURBATION = 1e-6
+"""Central-difference step for the one-period map [rad, rad/s]; the map is affine without
+gravity, and its second-order error with gravity is ~1e-12 of the entries."""
+
+
+@dataclass(frozen=True)
+class SampledSpectrum:
+    """Eigenvalues of the simulated loop's one-period map at its rest point."""
+
+    multipliers: np.ndarray
+    """Eigenvalues mu of the map x_(k+1) - x* = Phi (x_k - x*)."""
+    period: float
+    """The control period T [s]."""
+
+    @property
+    def spectral_radius(self) -> float:
+        """Return max |mu|; the sampled loop is exponentially stable iff it is < 1."""
+        return float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def abscissa(self) -> float:
+        """Return ln(max |mu|) / T, comparable with the continuous spectral abscissa [1/s]."""
+        radius = self.spectral_radius
+        return -math.inf if radius == 0.0 else math.log(radius) / self.period
+
+    @property
+    def stable(self) -> bool:
+        """Return whether every multiplier lies inside the unit circle."""
+        return self.spectral_radius < 1.0
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        return {'control_period': self.period, 'spectral_radius': self.spectral_radius,
+                'abscissa': self.abscissa, 'stable': self.stable}
+
+
+def sampled_spectrum(preset: Preset) -> SampledSpectrum:
+    """
+    Return the spectrum of one control period of the simulated loop, linearised at q*.
+
+    The map is built column by column from the compiled stepper itself (preset.stepper, on
+    the simulated arm, with the law's feedback and without the actuator limit, which the
+    linearisation ignores as the continuous certificate does), by central differences about
+    the rest point q* of the continuous certificate (a fixed point of the scheme too: at
+    rest every kick vanishes).
+    """
+    stepper, law, ticks = preset.stepper, preset.law, preset.sim.steps_per_tick
+    feedback = replace(law.feedback, limit=math.inf)
+    q_star = closed_loop_spectrum(stepper.model, law).equilibrium
+    n = q_star.size
+    rest = np.concatenate([q_star, np.zeros(n)])
+    columns = np.empty((2 * n, 2 * n))
+    for j in range(2 * n):
+        ends = []
+        for sign in (1.0, -1.0):
+            x = rest.copy()
+            x[j] += sign * PERTURBATION
+            state = ArmState(x[:n].copy(), x[n:].copy())
+            stepper.advance(state, 1, ticks, feedback)
+            ends.append(np.concatenate([state.q, state.v]))
+        columns[:, j] = (ends[0] - ends[1]) / (2.0 * PERTURBATION)
+    return SampledSpectrum(np.linalg.eigvals(columns), preset.sim.control_period)
