@@ -34,8 +34,9 @@ bench: $(STAMP)
 	$(PY) bench/bench_offline.py --json > build/bench/offline.json
 	$(PY) bench/bench_loop.py --json > build/bench/loop.json
 	$(PY) bench/bench_bag.py --json > build/bench/bag.json
+	$(PY) bench/bench_sweep.py --json > build/bench/sweep.json
 	$(PY) bench/performance_report.py build/bench/offline.json build/bench/loop.json \
-	  build/bench/bag.json --out docs/PERFORMANCE.md
+	  build/bench/bag.json --sweep build/bench/sweep.json --out docs/PERFORMANCE.md
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -1,9 +1,10 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
 """
-Write docs/PERFORMANCE.md from the JSON that ``make bench``'s three benchmarks printed.
+Write docs/PERFORMANCE.md from the JSON that ``make bench``'s benchmarks printed.
 
-    .venv/bin/python bench/performance_report.py OFFLINE.json LOOP.json BAG.json [--out FILE]
+    .venv/bin/python bench/performance_report.py OFFLINE.json LOOP.json BAG.json \
+        [--sweep SWEEP.json] [--out FILE]
 
 Every figure in that page comes from these files, so the page says when, where and how it
 was measured, and how to measure it again.
@@ -89,16 +90,39 @@ def bag_section(r: dict) -> list[str]:
             f'- `hyperarm analyze` of the bag, every metric: {read["analyze_total_s"]:.2f} s', '']
 
 
+def sweep_section(r: dict) -> list[str]:
+    lines = ['## The gain map (`bench/bench_sweep.py`)', '',
+             f'The core of `hyperarm sweep` on a {r["variants"][0]["grid"][0]} x '
+             f'{r["variants"][0]["grid"][1]} gain grid at {r["variants"][0]["nodes"]} nodes, '
+             'the median of its repeats; the settling time of e on a sub-grid is timed apart. '
+             'The reference is np.linalg.eigvals of the full closed-loop matrix at sampled '
+             f'pairs, extrapolated to the grid. Load average {r["load_average_1min"]} before, '
+             f'{r.get("load_average_1min_after", "?")} after.', '',
+             '| preset | method | map [s] | goal 10 s | fallbacks | eigvals per pair [ms] | '
+             'map vs eigvals, max difference [1/s] | settling sub-grid [s] |',
+             '|---|---|---|---|---|---|---|---|']
+    for v in r['variants']:
+        ref = v['reference_eigvals']
+        lines.append(
+            f'| {v["variant"]} | {v["method"]} | {v["map_median_s"]:.3f} | '
+            f'{verdict(v["goal_met"])} | {v["fallbacks"]} | {ref["per_pair_ms"]:.1f} | '
+            f'{ref["max_abs_error_of_map"]:.1e} | {v["settling"]["wall_s"]:.2f} '
+            f'({v["settling"]["runs"]} runs) |')
+    return lines + ['']
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('offline', type=Path)
     parser.add_argument('loop', type=Path)
     parser.add_argument('bag', type=Path)
+    parser.add_argument('--sweep', type=Path, help='bench_sweep.py --json output')
     parser.add_argument('--out', type=Path, default=Path('docs/PERFORMANCE.md'))
     args = parser.parse_args()
     try:
         offline, loop, bag = (json.loads(p.read_text()) for p in (args.offline, args.loop,
                                                                   args.bag))
+        sweep = json.loads(args.sweep.read_text()) if args.sweep else None
     except (OSError, ValueError) as err:
         sys.exit(f'performance_report: cannot read the benchmark output: {err}')
     lines = ['# Performance', '',
@@ -108,6 +132,8 @@ def main() -> None:
              'benchmark. The machine is shared: compare figures within one run, as ratios. '
              'Run `make bench` to measure again and rewrite this page.', '']
     lines += offline_section(offline) + loop_section(loop) + bag_section(bag)
+    if sweep is not None:
+        lines += sweep_section(sweep)
     args.out.write_text('\n'.join(lines))
     print(f'performance_report: wrote {args.out}')
 

@@ -6,6 +6,7 @@ import argparse
 from datetime import datetime
 import json
 import math
+import os
 from pathlib import Path
 import signal
 import sys
@@ -15,8 +16,7 @@ from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
-from hyperarm_control.study.nyquist import NyquistMismatch
-from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.errors import ComputationError, ParameterError
 import numpy as np
 
 DEMO_PRESET = 'gravity'
@@ -166,10 +166,12 @@ def _print_certificate(data: dict, preset) -> None:
     w = data['lyapunov_weights']
     print(f'alpha, beta, gamma (searched): {w["alpha"]:.4g}, {w["beta"]:.4g}, {w["gamma"]:.4g}')
     bound, check = data['remark1'], data['lyapunov_check']
-    print(f'Remark 1 at these weights: V(t) <= V(0) exp(-{bound["guaranteed_rate"]:.4g} t) '
-          f'(m* {bound["m_star"]:.4g}, M* {bound["M_star"]:.4g}); along the exact e-dynamics '
-          f'V is {"" if check["v_positive_definite"] else "NOT "}positive definite and dV/dt '
-          f'is {"" if check["v_dot_negative_definite"] else "NOT "}negative definite '
+    established = check['v_positive_definite'] and check['v_dot_negative_definite']
+    print(f'Remark 1 at these weights would give V(t) <= V(0) exp(-{bound["guaranteed_rate"]:.4g}'
+          f' t) (m* {bound["m_star"]:.4g}, M* {bound["M_star"]:.4g}): '
+          f'{"established" if established else "NOT established"}; along the exact '
+          f'e-dynamics V is {"" if check["v_positive_definite"] else "NOT "}positive definite '
+          f'and dV/dt is {"" if check["v_dot_negative_definite"] else "NOT "}negative definite '
           f'(largest eigenvalue {check["v_dot_max_eigenvalue"]:+.4g})')
     r = data['desired_equilibrium_residual']
     print(f'q_d under tau_d: interior residual {r["interior_l2"]:.4g} N m/m, tip mismatch '
@@ -189,10 +191,14 @@ def _plant_certificate(preset) -> dict:
 
 
 def _write_outputs(out: Path, run) -> list[Path]:
-    from hyperarm_control.law.proof_check import exponential_bound
+    from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
     from hyperarm_control.records import figures
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
+    weights = run.certificate.weights
+    check = lyapunov_check(preset.model, preset.law, weights)
+    remark1 = 'Remark 1 (3.21)' + ('' if check.v_min_eigenvalue > 0.0 > check.v_dot_max_eigenvalue
+                                   else ', not established')
     s = preset.grid.s
     np.savez_compressed(out / 'series.npz', t=r.t, s=s, q=r.q, q_t=r.q_t, tau=r.tau, y=r.y,
                         e=r.e, e_dot=run.e_dot, lyapunov=run.lyapunov,
@@ -207,8 +213,7 @@ def _write_outputs(out: Path, run) -> list[Path]:
                            f'tracking weighted error e(t), {label}'),
         figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}'),
         figures.lyapunov_plot(out / 'lyapunov.png', r.t, run.lyapunov, {
-            'Remark 1 (3.21)': 0.5 * exponential_bound(preset.model, preset.law,
-                                                       run.certificate.weights).rate,
+            remark1: 0.5 * exponential_bound(preset.model, preset.law, weights).rate,
             'certified e rate': run.certificate.error.rate}, f'V(t) of (3.13), {label}'),
     ]
 
@@ -349,7 +354,6 @@ def _recover(args) -> int:
 
 
 STUDIES = {'nyquist': nyquist_command, 'sweep': sweep_command, 'tune': robust_command}
-ComputationError = NyquistMismatch
 """The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
 
 
@@ -405,6 +409,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ParameterError, BagReadError, AnalysisError, BagWriteError) as err:
         print(f'hyperarm {args.command}: error: {err}', file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `hyperarm ... | head`: the reader left, as a pipe's reader may
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as err:
         print(f'hyperarm {args.command}: error: {err.filename or ""}: {err.strerror}',
               file=sys.stderr)

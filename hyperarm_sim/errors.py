@@ -5,6 +5,10 @@
 import math
 
 
+class ComputationError(RuntimeError):
+    """A numerical self-check failed (a count against roots, a sampling that did not settle)."""
+
+
 class ParameterError(ValueError):
     """A parameter breaks a rule; the message names the parameter and the rule."""
 

@@ -174,6 +174,8 @@ def parse_override(text: str) -> tuple[str, Any]:
     if name not in FIELDS:
         raise ParameterError(shown(name), f'is not a parameter; known: {", ".join(FIELDS)}')
     raw = raw.strip()
+    if not raw and FIELDS[name].kind is str:
+        return name, coerce(name, '')  # YAML reads nothing as null; a string field means ''
     try:
         value = float(raw) if FIELDS[name].kind is float and raw.lower() not in (
             'true', 'false') else yaml.safe_load(raw)

@@ -12,8 +12,8 @@
 #
 # What gravity changes: the loop rests at q* with max |q*| = 1.42 rad instead of 1.80, the
 # steady e is -0.0094 rad m (predicted by the certificate, reached by `hyperarm simulate
-# gravity --duration 20`), and the observed ratio ||h(q)|| / ||q|| runs between 0.23 and 1.01
-# during the run, below eta = 2. The certificate linearises at q*, not at q = 0: there
+# gravity --duration 20`), and after the first second the observed ratio ||h(q)|| / ||q|| runs
+# between 0.23 and 1.01, below eta = 2 (over DDS, `hyperarm demo` reports 0.996 at most). The certificate linearises at q*, not at q = 0: there
 # cos q* falls to 0.15, so the gravity stiffness h'(q*) is a fraction of h'(0) (see
 # docs/REPRODUCTION.md).
 #

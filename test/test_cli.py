@@ -119,6 +119,19 @@ BAD_INPUTS = [
     (['simulate', 'stable', '--duration', '-3'], '--duration'),
     (['simulate', 'stable', '--duration', 'nan'], '--duration'),
     (['simulate', 'stable'], '--duration'),
+    (['certify', 'stable', '--set', 'plant.rho_g=3'], 'plant.rho_g'),
+    (['certify', 'stable', '--uncertainty', 'b=-1e300:1e300'], '--uncertainty'),
+    (['certify', 'stable', '--uncertainty', 'length=10%'], 'length'),
+    (['sweep', 'gravity', '--k1', '0:1e200:3', '--k2', '0:1:3'], '--k1'),
+    (['sweep', 'stable', '--k1', '0:60:100000000000', '--k2', '0:10:2'], '--k1'),
+    (['sweep', 'stable', '--k1', '0:1:2', '--k2', '0:1:2', '--plot', 'x.txt'], '--plot'),
+    (['tune', 'stable', '--uncertainty', 'b=0.2:0.8', '--k1', '1e-300:1e300'], '--k1'),
+    (['tune', 'stable', '--uncertainty', 'b=0.2:0.8', '--samples', '100000000000'],
+     '--samples'),
+    (['nyquist', 'describing_function', '--plot', 'a.png', '--plot-k2', 'b.svgx'],
+     '--plot-k2'),
+    (['nyquist', 'describing_function', '--k2', '1e300'], '--k2'),
+    (['nyquist', 'describing_function', '--amplitude', '1e-320'], '--amplitude'),
 ]
 
 

@@ -14,6 +14,7 @@ from hyperarm_sim.physics.simulate import simulate
 from hyperarm_sim.physics.stepper import ArmState
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 
 def deviation_growth_rate(preset: Preset, duration: float) -> float:
@@ -108,7 +109,7 @@ def test_gravity_enters_the_bounds(stable):
     assert margin['error_stiffness'] == pytest.approx(base['error_stiffness'] - 2.0)
 
 
-def test_remark1_bound_holds_on_the_stable_run_and_is_far_below_the_true_rate(stable):
+def test_remark1_rate_is_far_below_the_true_one_and_the_run_from_rest_stays_under_it(stable):
     run = run_closed_loop(stable, 10.0)
     bound = exponential_bound(stable.model, stable.law, run.certificate.weights)
     assert bound.m_star > 0.0 and bound.rate > 0.0
@@ -116,6 +117,22 @@ def test_remark1_bound_holds_on_the_stable_run_and_is_far_below_the_true_rate(st
     assert np.all(v <= v[0] * np.exp(-bound.rate * t) * (1 + 1e-9))
     # A sound bound cannot beat the decay it bounds: V ~ e^2 decays at twice e's rate.
     assert bound.rate < 2.0 * run.certificate.error.rate
+
+
+@pytest.mark.parametrize('name', ['stable', 'gravity'])
+def test_remark1_bound_fails_on_a_trajectory_of_the_exact_error_dynamics(name):
+    """Start e where dV/dt > 0: V then outgrows V(0) exp(-2 m*/M* t), so (3.21) is unproved."""
+    preset = Preset.load(name)
+    cert = certify(preset.model, preset.law)
+    check = lyapunov_check(preset.model, preset.law, cert.weights)
+    rate = exponential_bound(preset.model, preset.law, cert.weights).rate
+    x0 = np.linalg.eigh(check.v_dot_form)[1][:, -1]
+    a = np.array([[0.0, 1.0], [-cert.error.stiffness, -cert.error.damping]]) \
+        / np.array([[1.0], [preset.arm.inertia_density]])
+    t = np.linspace(0.0, 0.5, 501)
+    x = np.array([expm(a * ti) @ x0 for ti in t])
+    v = np.einsum('ti,ij,tj->t', x, check.v_form, x)
+    assert np.max(v / (v[0] * np.exp(-rate * t))) > 1.01
 
 
 def test_lyapunov_forms_match_v_and_its_derivative_along_a_simulated_error(stable):

@@ -29,7 +29,7 @@ from hyperarm_control.law.closed_loop import plant_overrides
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.study.loop_spectrum import (abscissa_grid, AbscissaGrid,
-                                                  closed_loop_abscissa, law_for)
+                                                  closed_loop_abscissa, finite_or_none, law_for)
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.simulate import simulate
 import numpy as np
@@ -205,7 +205,7 @@ class GainMap:
             'spectral_abscissa': self.grid.abscissa.tolist(),
             'wall_s': self.wall_s,
             'method': self.grid.method, 'fallbacks': self.grid.fallbacks,
-            'error_bound': _finite_or_none(self.grid.error_bound),
+            'error_bound': finite_or_none(self.grid.error_bound),
             'equilibrium_max_abs_q': None if rest is None else rest.tolist(),
             'paper_conditions_hold': (c.theorem1 > 0.0).tolist(),
             'remark2_holds': (c.remark2 > 0.0).tolist(),
@@ -217,15 +217,11 @@ class GainMap:
             'settling_time_s': None, 'settling': None,
         }
         if s is not None:
-            data['settling_time_s'] = [[_finite_or_none(v) for v in row] for row in s.times]
+            data['settling_time_s'] = [[finite_or_none(v) for v in row] for row in s.times]
             data['settling'] = {'stride': list(s.stride), 'runs': int(s.simulated.sum()),
                                 'too_slow': s.too_slow, 'diverged': s.diverged,
                                 'band': SETTLING_BAND, 'wall_s': s.wall_s}
         return data
-
-
-def _finite_or_none(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
 
 
 def gain_map(preset: Preset, k1s: Sequence[float], k2s: Sequence[float],

@@ -108,7 +108,10 @@ def _newton_correction(s, big, small, gain_coupling, base_coupling, k1, k2):
     f = complex(f_r, f_i)
     if f == 0.0:
         return 0j
-    return 1.0 / (complex(poles_r, poles_i) + complex(fp_r, fp_i) / f)
+    log_slope = complex(poles_r, poles_i) + complex(fp_r, fp_i) / f
+    if log_slope == 0.0:  # p' = 0 at s (overflowing gains): no step; the pair falls back
+        return complex(math.inf, 0.0)
+    return 1.0 / log_slope
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model='numpy')
@@ -475,11 +478,12 @@ class AbscissaGrid:
             self.equilibrium_max_abs_q.tolist()
         return {'k1': self.k1.tolist(), 'k2': self.k2.tolist(),
                 'spectral_abscissa': self.abscissa.tolist(), 'method': self.method,
-                'fallbacks': self.fallbacks, 'error_bound': _finite_or_none(self.error_bound),
+                'fallbacks': self.fallbacks, 'error_bound': finite_or_none(self.error_bound),
                 'equilibrium_max_abs_q': rest}
 
 
-def _finite_or_none(value: float) -> float | None:
+def finite_or_none(value: float) -> float | None:
+    """Return ``value`` as a float for JSON, or None when it is not finite."""
     return float(value) if math.isfinite(value) else None
 
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import math
 from typing import Iterable, Sequence
 
-from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.errors import ComputationError, ParameterError
 import numpy as np
 from scipy import optimize
 
@@ -47,7 +47,7 @@ PHASE_STEP_BOUND = math.pi / 8.0
 MAX_SAMPLES = 2 ** 22
 
 
-class NyquistMismatch(RuntimeError):
+class NyquistMismatch(ComputationError):
     """The Nyquist count and the closed-loop roots disagree: never reported silently."""
 
 
@@ -149,7 +149,7 @@ def nyquist_verdict(numerator: Sequence[float], denominator: Sequence[float],
 
     Coefficients are highest power first. L must be proper (deg num <= deg den) and the loop
     well posed (1 + L(inf) != 0). Raises :class:`NyquistMismatch` if Z and the roots of
-    den + num disagree, RuntimeError if the sampling does not converge within max_samples.
+    den + num disagree, ComputationError if the sampling does not converge within max_samples.
     """
     num = polynomial(numerator, 'numerator')
     den = polynomial(denominator, 'denominator')
@@ -192,12 +192,12 @@ def nyquist_verdict(numerator: Sequence[float], denominator: Sequence[float],
         turns = (phase[-1] - phase[0]) / (2.0 * math.pi)
         count = int(round(turns))
         if abs(turns - count) > 1e-6:
-            raise RuntimeError(f'1 + L(j w) is not a closed curve: {turns} turns')
+            raise ComputationError(f'1 + L(j w) is not a closed curve: {turns} turns')
         if max_step < phase_step_bound and count == previous:
             break
         if w.size * 2 > max_samples:
-            raise RuntimeError(f'Nyquist sampling did not converge at {w.size} samples '
-                               f'(largest phase step {max_step:.3g} rad)')
+            raise ComputationError(f'Nyquist sampling did not converge at {w.size} samples '
+                                   f'(largest phase step {max_step:.3g} rad)')
         previous, base, local = count, base * 2, local * 2
 
     unstable = int(np.sum(poles.real > tolerance))

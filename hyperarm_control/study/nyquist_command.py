@@ -4,11 +4,14 @@
 
 import argparse
 import json
-import math
 from pathlib import Path
+
+from hyperarm_control.study import arguments
 
 K2_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 """Figure 5's default k2 values: the preset's k2 times these."""
+MIN_AMPLITUDE = 1e-9
+"""Smallest --amplitude [rad m]."""
 FALLBACK_AMPLITUDE = 0.1
 """A [rad m] when the preset's y_d is 0 and no --amplitude is given."""
 PAPER_SOURCE = "paper's (3.27)"
@@ -29,19 +32,20 @@ holds."""
 
 
 def _number(text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be {what} (got {text!r})') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'must be {what}, finite (got {text})')
-    return value
+    return arguments.number(text, what)
 
 
 def _positive(text: str) -> float:
     value = _number(text, 'a number > 0')
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f'must be a number > 0 (got {text})')
+    return value
+
+
+def _amplitude(text: str) -> float:
+    value = _positive(text)
+    if value < MIN_AMPLITUDE:  # (3.25) divides by A: far below this only round-off is left
+        raise argparse.ArgumentTypeError(f'must be at least {MIN_AMPLITUDE:g} (got {text})')
     return value
 
 
@@ -84,7 +88,7 @@ def add_parser(commands, add_params) -> None:
     parser.add_argument('--k2', type=_real, nargs='+', metavar='K',
                         help="Figure 5's k2 values, n = 2 (default: the preset's k2 times "
                         f'{", ".join(f"{f:g}" for f in K2_FACTORS)})')
-    parser.add_argument('--amplitude', type=_positive, metavar='A',
+    parser.add_argument('--amplitude', type=_amplitude, metavar='A',
                         help='amplitude A* of e = A* sin(omega* t) [rad m] (default: |y_d| of '
                         f'the preset, the size of e(0) from rest; {FALLBACK_AMPLITUDE} if 0)')
     parser.add_argument('--frequency', type=_positive, default=1.0, metavar='W',
@@ -102,10 +106,11 @@ def add_parser(commands, add_params) -> None:
                         help=f'h_G1 that enters (3.28)/(3.29): a number (default '
                         f"{PAPER_H_G1:g}, the {PAPER_SOURCE}), or 'computed' for the "
                         'describing function computed here')
-    parser.add_argument('--plot', type=Path, metavar='FILE',
+    parser.add_argument('--plot', type=arguments.figure_path, metavar='FILE',
                         help='write Figure 4 (n = 1, 2, 3) to FILE and Figure 5 (k2 varied) '
                         'beside it, as FILE with the stem suffix _k2 (nyq.png, nyq_k2.png)')
-    parser.add_argument('--plot-k2', dest='plot_k2', type=Path, metavar='FILE',
+    parser.add_argument('--plot-k2', dest='plot_k2', type=arguments.figure_path,
+                        metavar='FILE',
                         help='write Figure 5 here instead of the _k2 name (needs --plot)')
 
 

@@ -15,6 +15,7 @@ import json
 import sys
 from typing import Callable
 
+from hyperarm_control.study import arguments
 from hyperarm_sim.errors import ParameterError
 
 SLOW_EVALUATIONS_S = 2.0
@@ -38,18 +39,6 @@ def uncertainty_spec(text: str):
         return parse_uncertainty(text)
     except ParameterError as err:
         raise _usage(err, '--uncertainty') from None
-
-
-def _count(minimum: int) -> Callable[[str], int]:
-    def read(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'must be an integer (got {text!r})') from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f'must be >= {minimum} (got {value})')
-        return value
-    return read
 
 
 def _gain_range(name: str) -> Callable[[str], tuple[float, float]]:
@@ -85,10 +74,11 @@ def add_uncertainty_arguments(parser: argparse.ArgumentParser, required: bool = 
                         help='uncertain plant constants, each NAME=P%% (nominal +- P %%) or '
                         f'NAME=LO:HI; NAME is one of {names}. The law keeps the nominal '
                         'arm.* constants')
-    parser.add_argument('--samples', type=_count(0), default=DEFAULT_SAMPLES, metavar='N',
+    parser.add_argument('--samples', type=arguments.count(0, arguments.MAX_SAMPLES),
+                        default=DEFAULT_SAMPLES, metavar='N',
                         help="seeded uniform samples evaluated beside the box's corners "
                         f'(default: {DEFAULT_SAMPLES})')
-    parser.add_argument('--seed', type=_count(0), default=0, metavar='S',
+    parser.add_argument('--seed', type=arguments.count(0, 2**32 - 1), default=0, metavar='S',
                         help='seed of the samples, numpy default_rng (default: 0)')
     parser.add_argument('--refine', action='store_true',
                         help='also look for a worse point near the sampled worst '
@@ -147,7 +137,10 @@ def _box_text(box: dict) -> str:
 
 def uncertainty_lines(report: dict) -> list[str]:
     """Return the text lines of an uncertainty report (the certificate prints them)."""
-    verdict = 'STABLE' if report['stable_over_box'] else 'NOT STABLE'
+    verdict = 'STABLE at every evaluated point' if report['stable_over_box'] else \
+        f'UNSTABLE at {report["unstable_points"]} of {report["points"]} evaluated points' \
+        + (f', {report["no_equilibrium"]} without a rest point' if report['no_equilibrium']
+           else '')
     lines = [
         f'uncertain plant (law keeps arm.*): {_box_text(report["box"])}',
         f'  {report["corners"]} corners + {report["samples"]} samples (seed '
@@ -156,10 +149,10 @@ def uncertainty_lines(report: dict) -> list[str]:
         f'  nominal spectral abscissa {report["nominal_spectral_abscissa"]:+.6g} 1/s',
         f'  worst spectral abscissa   {report["worst_spectral_abscissa"]:+.6g} 1/s at '
         f'{_point(report["worst_point"])}',
-        f'  -> {verdict} at every evaluated point; a sampled box, no proof between the points',
+        f'  -> {verdict}; a sampled box, no proof between the points',
         f'  structural damping: max -b / (2 I_rho) = '
-        f'{report["structural_damping_abscissa"]:+.6g} 1/s, which no gains beat while EI and '
-        "gravity are the law's",
+        f'{report["structural_damping_abscissa"]:+.6g} 1/s, which no gains beat without '
+        "gravity and with the law's EI",
     ]
     if report['no_equilibrium']:
         lines.append(f'  {report["no_equilibrium"]} points have no rest point under the law '
@@ -195,7 +188,8 @@ def add_parser(commands, add_params) -> None:
     tune.add_argument('--k2', type=_gain_range('k2'), metavar='LO:HI',
                       help=f'search bounds of k2 (default: {low:g} to {high:g} times the '
                       "preset's k2)")
-    tune.add_argument('--search-nodes', type=_count(5), default=SEARCH_NODES, metavar='N',
+    tune.add_argument('--search-nodes', type=arguments.count(5, 10_001), default=SEARCH_NODES,
+                      metavar='N',
                       help=f"grid of the search (default: {SEARCH_NODES}, or the preset's if "
                       "coarser); the result is verified on the preset's grid")
 

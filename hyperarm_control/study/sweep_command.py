@@ -4,9 +4,9 @@
 
 import argparse
 import json
-import math
 from pathlib import Path
 
+from hyperarm_control.study import arguments
 import numpy as np
 
 DESCRIPTION = (
@@ -23,17 +23,10 @@ def gain_range(text: str) -> tuple[float, float, int]:
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f'must be LO:HI:N (got {text!r})')
     try:
-        low, high = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'LO and HI must be numbers (got {text!r})') from None
-    try:
-        count = int(parts[2])
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'N must be an integer (got {text!r})') from None
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise argparse.ArgumentTypeError(f'LO and HI must be finite (got {text!r})')
-    if count < 2:
-        raise argparse.ArgumentTypeError(f'N must be >= 2 (got {text!r})')
+        low, high = (arguments.number(part, 'a number') for part in parts[:2])
+        count = arguments.count(2, arguments.MAX_AXIS)(parts[2])
+    except argparse.ArgumentTypeError as err:
+        raise argparse.ArgumentTypeError(f'LO:HI:N: {err}') from None
     if not low < high:
         raise argparse.ArgumentTypeError(f'needs LO < HI (got {text!r})')
     return low, high, count
@@ -63,7 +56,7 @@ def add_parser(commands, add_params) -> None:
                        help='k1 axis: N >= 2 gains from LO to HI [N m/(rad m)]')
     sweep.add_argument('--k2', type=gain_range, required=True, metavar='LO:HI:N',
                        help='k2 axis: N >= 2 gains from LO to HI [N m s/(rad m)]')
-    sweep.add_argument('--plot', type=Path, metavar='FILE',
+    sweep.add_argument('--plot', type=arguments.figure_path, metavar='FILE',
                        help='write the heat map (and the settling panel) to this PNG')
     sweep.add_argument('--no-settling', dest='settling', action='store_false',
                        help='skip the settling-time simulations')

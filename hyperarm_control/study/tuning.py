@@ -19,8 +19,9 @@ of that plant under the nominal law at (k1, k2). The search, in log-gain space, 
    the same e rate (to GAIN_WEIGHT per unit of log gain) the smaller ones;
 5. the result and the preset's gains are evaluated on every point on the preset's own grid.
 
-The search grid is coarser than the preset's when that is larger (SEARCH_NODES), because a
-full spectrum costs O(n^3); both figures are reported.
+The search grid is coarser than the preset's when that is larger (SEARCH_NODES): the searched
+gains barely depend on it and each spectrum costs about a quarter as much; both figures are
+reported.
 """
 
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from typing import Callable
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import error_dynamics
+from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.uncertainty import (DEFAULT_SAMPLES, PlantFamily, UncertaintyBox,
                                                 worst_case, WorstCase)
 from hyperarm_sim.errors import ParameterError
@@ -128,6 +130,9 @@ def parse_gain_range(name: str, text: str) -> tuple[float, float]:
         raise ParameterError(f'--{name}', 'takes LO:HI, two numbers', text) from None
     if not colon or not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
         raise ParameterError(f'--{name}', 'takes LO:HI with 0 < LO <= HI, finite', text)
+    if not (1.0 / MAGNITUDE <= low and high <= MAGNITUDE):
+        raise ParameterError(f'--{name}', f'takes LO:HI within [{1.0 / MAGNITUDE:g}, '
+                             f'{MAGNITUDE:g}]', text)
     return low, high
 
 
@@ -136,7 +141,7 @@ def error_rate(family: PlantFamily, point: np.ndarray, law: PDLaw) -> float:
     Return the decay rate of e at ``point``: the slower e-pole of (3.10) under ``law`` [1/s].
 
     I_rho s^2 + (b + k2) s + (k1 - c + lambda_h EI - eta) = 0 with the plant's constants:
-    exact (two eigenvalues of the full loop) when EI and the gravity are the law's, the
+    exact (two eigenvalues of the full loop) with no gravity and EI the law's, the
     coupling-free part of it otherwise.
     """
     return error_dynamics(family.model(point), law).rate

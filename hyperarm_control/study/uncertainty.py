@@ -26,6 +26,7 @@ from typing import Callable, Sequence
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.loop_spectrum import closed_loop_abscissa
 from hyperarm_sim.config import checked, parameters
 from hyperarm_sim.errors import ParameterError
@@ -93,6 +94,9 @@ def _number(text: str, what: str, spec: str) -> float:
         raise ParameterError('--uncertainty', f'{what} must be a number', spec) from None
     if not math.isfinite(value):
         raise ParameterError('--uncertainty', f'{what} must be finite', spec)
+    if abs(value) > MAGNITUDE:
+        raise ParameterError('--uncertainty', f'{what} must be of magnitude at most '
+                             f'{MAGNITUDE:g}', spec)
     return value
 
 
@@ -133,6 +137,8 @@ def parse_uncertainty(text: str) -> UncertainSpec:
     if not sep or not name or not raw:
         raise ParameterError('--uncertainty', 'takes NAME=P% or NAME=LO:HI', text)
     dotted = ALIASES.get(name, name)
+    if f'arm.{dotted}' in FIXED_REASONS:  # 'length' for 'arm.length'
+        dotted = f'arm.{dotted}'
     if dotted in FIXED_REASONS:
         raise ParameterError(f'--uncertainty {name}', FIXED_REASONS[dotted])
     if dotted not in ALIAS_OF:
@@ -423,8 +429,9 @@ class WorstCase:
         """
         Return max over the points of -b / (2 I_rho) [1/s].
 
-        With EI and gravity as the law assumes, the zero dynamics have pairs on
-        Re s = -b / (2 I_rho) whatever the gains, so no gains make the worst abscissa smaller.
+        With no gravity and EI as the law assumes, the zero dynamics have pairs on
+        Re s = -b / (2 I_rho) whatever the gains, so no gains make the worst abscissa smaller;
+        otherwise it is a reference line, not a bound.
         """
         rates = [-(a.damping / (2.0 * a.inertia_density))
                  for a in map(self.box.plant, self.points)]
@@ -447,6 +454,7 @@ class WorstCase:
             'nominal_spectral_abscissa': self.nominal_spectral_abscissa,
             'best_spectral_abscissa': float(np.min(self.abscissae)),
             'stable_over_box': self.stable_over_box,
+            'unstable_points': int(np.sum(~(self.abscissae < 0.0))),
             'structural_damping_abscissa': self.structural_damping_abscissa,
             'points': int(self.points.shape[0]),
             'corners': self.corners,

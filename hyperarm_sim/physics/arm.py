@@ -7,6 +7,7 @@ import math
 from typing import ClassVar
 
 from hyperarm_sim.config import param, Settings
+from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.gravity import GRAVITY_MODELS
 
 
@@ -82,4 +83,8 @@ class PlantOverrides(Settings):
     def apply(self, arm: ArmParams) -> ArmParams:
         """Return ``arm`` with the overrides that are set."""
         changes = self.changes()
-        return replace(arm, **changes) if changes else arm
+        plant = replace(arm, **changes) if changes else arm
+        if 'rho_g' in changes and plant.gravity_model == 'none':
+            raise ParameterError('plant.rho_g', "changes nothing while the plant's gravity "
+                                 "model is 'none' (set plant.gravity_model too)", self.rho_g)
+        return plant
