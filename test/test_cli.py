@@ -75,6 +75,18 @@ def test_certify_with_an_uncertain_arm_adds_the_worst_case(capsys):
     assert set(worst['worst_point']) == {'EI'}
 
 
+def test_tune_checks_its_gains_as_simulated_where_the_paper_gains_fail(capsys):
+    """Remark 3's arm, 1 ms hold: the paper's k2 = 2 is past (b + k2) T / I_rho = 2."""
+    code, out, _ = run_cli(capsys, 'tune', 'describing_function', '--json', '--uncertainty',
+                           'EI=10%', 'b=0.04:0.08', '--samples', '0')
+    data = json.loads(out)
+    assert code == 0 and data['worst_spectral_abscissa'] < data['preset_worst_spectral_abscissa']
+    assert data['preset_worst_spectral_abscissa'] < 0.0  # continuous: stable everywhere
+    assert data['preset_sampled']['unstable_points'] == 3  # as simulated: 3 of the 4 corners
+    assert data['sampled']['unstable_points'] == 0 and data['sampled']['points'] == 4
+    assert data['sampled']['worst_abscissa'] < 0.0
+
+
 def test_simulate_json_and_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'simulate', 'stable', '--duration', '8', '--json',
                            '--set', 'grid.nodes=51', '--out', str(tmp_path))

@@ -113,7 +113,7 @@ def uncertainty_report(preset, args) -> dict | None:
     """Return the worst case over the --uncertainty box as a JSON dict; None without one."""
     if not getattr(args, 'uncertainty', None):
         return None
-    from hyperarm_control.study.uncertainty import worst_case
+    from hyperarm_control.study.uncertainty import sampled_worst_case, worst_case
     box = _box(preset, args)
     count = box.points(args.samples, args.seed).shape[0]
     bar = _progress(count * _solve_s(preset.grid.nodes), 'uncertainty')
@@ -123,11 +123,24 @@ def uncertainty_report(preset, args) -> dict | None:
     finally:
         if bar is not None:
             bar.close()
-    return found.to_dict()
+    return found.to_dict() | {'sampled': sampled_worst_case(preset, found)}
 
 
 def _point(point: dict) -> str:
     return ', '.join(f'{name}={value:.6g}' for name, value in point.items())
+
+
+def _sampled_line(name: str, sampled: dict) -> str:
+    """Say how the loop runs at the box's points with the law held for a control period."""
+    if sampled['worst_abscissa'] is None:
+        return f'  as simulated ({name}): no plant of the box meets the CFL limit of dt'
+    verdict = 'STABLE at every point' if not sampled['unstable_points'] else \
+        f'UNSTABLE at {sampled["unstable_points"]} of {sampled["points"]} points'
+    refused = f', {sampled["cfl_refused"]} past the CFL limit of dt' if sampled['cfl_refused'] \
+        else ''
+    return (f'  as simulated ({name}, law held for {sampled["control_period"]:g} s): {verdict}'
+            f'{refused}; worst one-period abscissa {sampled["worst_abscissa"]:+.6g} 1/s at '
+            f'{_point(sampled["worst_point"])}')
 
 
 def _box_text(box: dict) -> str:
@@ -150,6 +163,7 @@ def uncertainty_lines(report: dict) -> list[str]:
         f'  worst spectral abscissa   {report["worst_spectral_abscissa"]:+.6g} 1/s at '
         f'{_point(report["worst_point"])}',
         f'  -> {verdict}; a sampled box, no proof between the points',
+        _sampled_line('these gains', report['sampled']),
         f'  structural damping: max -b / (2 I_rho) = '
         f'{report["structural_damping_abscissa"]:+.6g} 1/s, which no gains beat without '
         "gravity and with the law's EI",
@@ -219,6 +233,8 @@ def _tune_lines(preset, data: dict) -> list[str]:
                      f'{e_rate:>18.5g}  {_point(point)}')
     lines.append(f'worst-case decay rate: tuned {-data["worst_spectral_abscissa"]:.6g} 1/s, '
                  f'preset {-data["preset_worst_spectral_abscissa"]:.6g} 1/s')
+    lines += [_sampled_line('tuned', data['sampled']),
+              _sampled_line('preset', data['preset_sampled'])]
     line = data['structural_damping_abscissa']
     if data['limit'] == 'structural_damping':
         lines.append(f'limited by the structural damping, not by the gains: the worst abscissa '
@@ -259,6 +275,7 @@ def run(args) -> int:
     """Run ``hyperarm tune``: print text, or one JSON object with --json. Return 0."""
     from hyperarm_control.law.presets import Preset
     from hyperarm_control.study.tuning import default_gain_bounds, GainBounds, tune
+    from hyperarm_control.study.uncertainty import sampled_worst_case
     preset = Preset.load(args.params, args.overrides)
     box = _box(preset, args)
     default = default_gain_bounds(preset.gains)
@@ -271,6 +288,8 @@ def run(args) -> int:
         if bar is not None:
             bar.close()
     data = result.to_dict()
+    data['sampled'] = sampled_worst_case(preset, result.tuned)
+    data['preset_sampled'] = sampled_worst_case(preset, result.preset)
     if args.json:
         print(json.dumps(data))
     else:

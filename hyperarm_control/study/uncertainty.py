@@ -531,3 +531,32 @@ def worst_case(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPL
         refined = Refinement(max(value, float(np.max(abscissae))), box.describe(point), used)
     return WorstCase(box, law.gains.k1, law.gains.k2, family.nodes, samples, seed, points,
                      abscissae, int(box.corners().shape[0]), nominal, int(missing), refined)
+
+
+def sampled_worst_case(preset: Preset, worst: WorstCase) -> dict:
+    """
+    Return the loop as simulated at every point of ``worst``, at its gains, as JSON.
+
+    The worst case and the search use the continuous spectrum; the simulator and the nodes
+    hold the law for a control period, which can destabilise a loop the continuous spectrum
+    calls stable (hyperarm_control/law/sampled_data.py). This checks the result the way it
+    will run: one control period of the stepper on each plant of the box.
+    """
+    from hyperarm_control.law.sampled_data import sampled_spectrum
+    abscissae = []
+    for point in worst.points:
+        changes = {name.replace('arm.', 'plant__'): value
+                   for name, value in worst.box.describe_dotted(point).items()}
+        try:
+            plant = preset.replace(k1=worst.k1, k2=worst.k2, **changes)
+            abscissae.append(sampled_spectrum(plant).abscissa)
+        except ParameterError:  # the stepper's dt breaks this plant's CFL limit: no run
+            abscissae.append(math.nan)
+    values = np.array(abscissae)
+    ran = np.isfinite(values)
+    index = int(np.nanargmax(values)) if ran.any() else 0
+    return {'control_period': preset.sim.control_period,
+            'worst_abscissa': float(values[index]) if ran.any() else None,
+            'worst_point': worst.box.describe(worst.points[index]) if ran.any() else None,
+            'unstable_points': int(np.sum(values[ran] >= 0.0)),
+            'points': int(ran.sum()), 'cfl_refused': int((~ran).sum())}
