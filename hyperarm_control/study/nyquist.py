@@ -89,7 +89,8 @@ class NyquistVerdict:
     max_phase_step: float
     """Largest phase step of 1 + L between consecutive samples [rad]."""
     modulus_margin: float
-    """min over the contour of |1 + L|: the distance of the curve from -1."""
+    """min over the contour of |1 + L|: the distance of the curve from -1 (0 when a
+    closed-loop root lies on the imaginary axis)."""
 
     @property
     def closed_loop_stable(self) -> bool:
@@ -207,12 +208,16 @@ def nyquist_verdict(numerator: Sequence[float], denominator: Sequence[float],
         raise NyquistMismatch(f'Nyquist gives Z = P - N = {unstable} - {count} = '
                               f'{closed_unstable}, but {from_roots} roots of den + num have '
                               f'Re > 0: {closed.tolist()}')
+    axis_roots = int(np.sum(np.abs(closed.real) <= tolerance))
     return NyquistVerdict(
         tuple(float(c) for c in num), tuple(float(c) for c in den),
         tuple(complex(p) for p in poles), tuple(complex(z) for z in closed),
         unstable, int(np.sum(np.abs(poles.real) <= tolerance)), count, closed_unstable,
-        int(np.sum(np.abs(closed.real) <= tolerance)), sigma, int(w.size), max_step,
-        _modulus_margin(one_plus_loop, w, np.abs(values[1:-1]), abs(at_infinity)))
+        axis_roots, sigma, int(w.size), max_step,
+        # A closed-loop root on the axis puts -1 on the curve itself; the shifted contour
+        # would only pass near it.
+        0.0 if axis_roots else _modulus_margin(one_plus_loop, w, np.abs(values[1:-1]),
+                                               abs(at_infinity)))
 
 
 def _modulus_margin(one_plus_loop, w: np.ndarray, magnitude: np.ndarray,

@@ -87,7 +87,7 @@ def _print_map(gain_map, written: Path | None) -> None:
         print(f'simulated plant differs from the arm of the law: {changed}; the abscissa and '
               "the runs are the plant's, the conditions the law's arm's")
     exactness = {'split': 'exact split', 'full': 'eigvals'}.get(
-        grid.method, f'certified to {grid.error_bound:.2g} 1/s')
+        grid.method, f'roots certified to {grid.error_bound:.2g} 1/s')
     print(f'gain map: {k1.size} x {k2.size}, k1 {k1[0]:g}..{k1[-1]:g}, k2 {k2[0]:g}..'
           f'{k2[-1]:g}; method {grid.method} ({exactness}), {grid.fallbacks} fallbacks; '
           f'{gain_map.wall_s:.3g} s')
