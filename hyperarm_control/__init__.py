@@ -1,3 +1,3 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""Output functional, PD law (3.3), stability certificates and the hyperarm CLI."""
+"""The control side: PD law (3.3) and certificates, the paper's analysis, records, the CLI."""
