@@ -9,6 +9,8 @@ import subprocess
 import sys
 
 from hyperarm_control.cli import main
+from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.presets import Preset
 import numpy as np
 import pytest
 
@@ -85,6 +87,11 @@ def test_tune_checks_its_gains_as_simulated_where_the_paper_gains_fail(capsys):
     assert data['preset_sampled']['unstable_points'] == 3  # as simulated: 3 of the 4 corners
     assert data['sampled']['unstable_points'] == 0 and data['sampled']['points'] == 4
     assert data['sampled']['worst_abscissa'] < 0.0
+    # The first moment it reports is the one the simulated run applies at t = 0.
+    preset = Preset.load('describing_function')
+    applied = run_closed_loop(preset, 0.01).result.tau[0]
+    assert data['preset_first_moment'] == pytest.approx(applied, rel=1e-12)
+    assert data['tau_limit'] == preset.gains.tau_limit
 
 
 def test_simulate_json_and_figures(capsys, tmp_path):

@@ -235,6 +235,12 @@ def _tune_lines(preset, data: dict) -> list[str]:
                  f'preset {-data["preset_worst_spectral_abscissa"]:.6g} 1/s')
     lines += [_sampled_line('tuned', data['sampled']),
               _sampled_line('preset', data['preset_sampled'])]
+    limit = data['tau_limit']
+    saturates = abs(data['first_moment']) > limit
+    lines.append(f'first moment from the initial state: tuned {data["first_moment"]:+.4g} N m, '
+                 f'preset {data["preset_first_moment"]:+.4g} N m, against tau_limit {limit:g} N m'
+                 + (': the tuned gains saturate the actuator at the start, which this linear '
+                    'analysis does not see (bound --k1 to avoid it)' if saturates else ''))
     line = data['structural_damping_abscissa']
     if data['limit'] == 'structural_damping':
         lines.append(f'limited by the structural damping, not by the gains: the worst abscissa '
@@ -274,7 +280,8 @@ def _tune_lines(preset, data: dict) -> list[str]:
 def run(args) -> int:
     """Run ``hyperarm tune``: print text, or one JSON object with --json. Return 0."""
     from hyperarm_control.law.presets import Preset
-    from hyperarm_control.study.tuning import default_gain_bounds, GainBounds, tune
+    from hyperarm_control.study.tuning import (default_gain_bounds, first_moment, GainBounds,
+                                               tune)
     from hyperarm_control.study.uncertainty import sampled_worst_case
     preset = Preset.load(args.params, args.overrides)
     box = _box(preset, args)
@@ -290,6 +297,9 @@ def run(args) -> int:
     data = result.to_dict()
     data['sampled'] = sampled_worst_case(preset, result.tuned)
     data['preset_sampled'] = sampled_worst_case(preset, result.preset)
+    data['first_moment'] = first_moment(preset, result.k1, result.k2)
+    data['preset_first_moment'] = first_moment(preset, preset.gains.k1, preset.gains.k2)
+    data['tau_limit'] = preset.gains.tau_limit
     if args.json:
         print(json.dumps(data))
     else:

@@ -113,6 +113,17 @@ class GainBounds:
         return {'k1': list(self.k1), 'k2': list(self.k2)}
 
 
+def first_moment(preset: Preset, k1: float, k2: float) -> float:
+    """
+    Return the law's moment at the run's initial state, before the actuator limit [N m].
+
+    The search is linear and knows no actuator: gains that beat the paper's on the worst
+    abscissa can ask, at the first step from rest, for a moment far beyond tau_limit.
+    """
+    state = preset.initial_state()
+    return float(preset.replace(k1=k1, k2=k2).law.feedback.unclipped(state.q, state.v))
+
+
 def default_gain_bounds(gains: PDGains) -> GainBounds:
     """Return [0.01, 10] x the preset's gains (1 stands in for a preset gain of 0)."""
     def span(value: float) -> tuple[float, float]:
