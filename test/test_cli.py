@@ -94,6 +94,16 @@ def test_tune_checks_its_gains_as_simulated_where_the_paper_gains_fail(capsys):
     assert data['tau_limit'] == preset.gains.tau_limit
 
 
+def test_nyquist_writes_its_three_figures(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, 'nyquist', 'describing_function', '--json', '--plot',
+                           str(tmp_path / 'nyq.png'), '--plot-df', str(tmp_path / 'df.png'))
+    data = json.loads(out)
+    assert code == 0 and sorted(Path(f).name for f in data['figures']) == [
+        'df.png', 'nyq.png', 'nyq_k2.png']
+    for name in data['figures']:
+        assert Path(name).read_bytes().startswith(b'\x89PNG')
+
+
 def test_simulate_json_and_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'simulate', 'stable', '--duration', '8', '--json',
                            '--set', 'grid.nodes=51', '--out', str(tmp_path))

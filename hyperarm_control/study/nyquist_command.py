@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from hyperarm_control.study import arguments
+import numpy as np
 
 K2_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 """Figure 5's default k2 values: the preset's k2 times these."""
@@ -109,6 +110,10 @@ def add_parser(commands, add_params) -> None:
     parser.add_argument('--plot', type=arguments.figure_path, metavar='FILE',
                         help='write Figure 4 (n = 1, 2, 3) to FILE and Figure 5 (k2 varied) '
                         'beside it, as FILE with the stem suffix _k2 (nyq.png, nyq_k2.png)')
+    parser.add_argument('--plot-df', dest='plot_df', type=arguments.figure_path,
+                        metavar='FILE',
+                        help='write h_G1(A) of the sine gravity for several rho g (and the '
+                        "preset's), beside the paper's 0.85, to FILE")
     parser.add_argument('--plot-k2', dest='plot_k2', type=arguments.figure_path,
                         metavar='FILE',
                         help='write Figure 5 here instead of the _k2 name (needs --plot)')
@@ -146,6 +151,29 @@ def _describing_function(preset, args) -> dict:
         'rho_g_for_paper_value': df.rho_g_for_small_amplitude_gain(df.PAPER_H_G.real, output,
                                                                    desired),
     }
+
+
+DF_RHO_G = (1.0, 5.0, 9.81)
+"""rho g [N/m] of the describing-function figure, beside the one that gives 0.85."""
+DF_AMPLITUDES = np.linspace(0.01, 6.0, 120)
+"""Amplitudes A* of that figure [rad m]."""
+
+
+def _describing_function_figure(preset, args, describing: dict) -> str:
+    from hyperarm_control.study import describing_function as df
+    from hyperarm_control.study import nyquist_figures as figures
+    output = preset.output
+    desired = preset.law.q_desired if args.desired == 'preset' else None
+    rho_values = sorted({*DF_RHO_G, describing['rho_g_for_paper_value'] or 1.0}
+                        | ({describing['rho_g']} if describing['rho_g'] > 0.0 else set()))
+    curves = [(f'rho g = {rho:.4g} N/m', np.array([
+        df.gravity_describing_function(df.sine_gravity(rho, output), output, a,
+                                       desired=desired).h_G1 for a in DF_AMPLITUDES]))
+              for rho in rho_values]
+    fig = figures.describing_function_figure(
+        DF_AMPLITUDES, curves, df.PAPER_H_G.real,
+        f'(3.25) for h = rho g (l - s) sin q, q = q_d + e w / int w^2, q_d {args.desired}')
+    return str(figures.save(fig, args.plot_df))
 
 
 def _write_figures(args, constants, segments, k2_results, h_label) -> list[str]:
@@ -186,6 +214,8 @@ def run(args) -> int:
     if args.plot is not None:
         written = _write_figures(args, constants, segments, k2_results,
                                  f'{h_g1:.4g} ({source})')
+    if args.plot_df is not None:
+        written.append(_describing_function_figure(preset, args, describing))
     data = {
         'params': preset.source,
         'describing_function': describing,

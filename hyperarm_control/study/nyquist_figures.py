@@ -100,6 +100,29 @@ def polar_figure(results: Sequence[SegmentResult], labels: Sequence[str],
     return fig
 
 
+def describing_function_figure(amplitudes: np.ndarray, curves: Sequence[tuple[str, np.ndarray]],
+                               paper: float, title: str) -> Figure:
+    """Return h_G1(A) of (3.25) for each (label, values) of ``curves``, and the paper's value."""
+    fig = Figure(figsize=(7.5, 4.6))
+    ax = fig.add_subplot()
+    for i, (label, values) in enumerate(curves):
+        ax.plot(amplitudes, values, color=f'C{i}', lw=1.6, label=label)
+        crossing = np.flatnonzero(np.diff(np.sign(values - paper)))
+        if crossing.size:  # the first amplitude where this curve meets the paper's value
+            j = crossing[0]
+            a = amplitudes[j] + (paper - values[j]) * (amplitudes[j + 1] - amplitudes[j]) \
+                / (values[j + 1] - values[j])
+            ax.plot([a], [paper], 'o', color=f'C{i}', ms=5)
+    ax.axhline(paper, color='crimson', lw=1.2, ls='--', label=f"paper's (3.27): {paper:g}")
+    ax.set_xlabel('amplitude A* of e [rad m]')
+    ax.set_ylabel('h_G1 [N m/(rad m)]')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def save(fig: Figure, path: Path) -> Path:
     """Write ``fig`` to ``path`` at the project's dpi; create the directory."""
     path = Path(path)
