@@ -39,19 +39,40 @@ def _fields(gain_map: GainMap) -> dict[str, np.ndarray]:
             'remark2': c.remark2}
 
 
+def _corners(gain_map: GainMap) -> dict[str, tuple[float, float]]:
+    """Return the corner (k1_min, k2_min) of each closed-form region: k1 > k1_min, k2 > k2_min."""
+    c = gain_map.conditions
+    return {'error': (c.error_k1, c.error_k2),
+            'theorem1': (max(c.theorem1_k1, 0.0), max(c.error_k2, 0.0)),
+            'remark2': (max(c.remark2_k1, 0.0), 0.0)}
+
+
 def _draw_boundaries(ax, gain_map: GainMap) -> list[Line2D]:
-    """Draw each region's edge as the 0 contour of its margin; return the legend handles."""
+    """
+    Draw each region's edge; return the legend handles.
+
+    The full loop's edge is the 0 contour of the sampled abscissa. The condition regions are
+    quadrants k1 > k1_min, k2 > k2_min, drawn from their closed-form corners, so a coarse
+    grid does not cut them.
+    """
     k1, k2 = gain_map.k1, gain_map.k2
+    corners = _corners(gain_map)
     handles = []
     for key, colour, style, width, label in BOUNDARIES:
         field = _fields(gain_map)[key]
         inside = int(np.sum(field > 0.0))
-        if 0 < inside < field.size:
+        if not 0 < inside < field.size:
+            label = f'{label} ({"everywhere" if inside else "nowhere"} here)'
+        elif key in corners:
+            low1, low2 = corners[key]
+            ax.plot([low1, low1, k1[-1]], [k2[-1], low2, low2], color=colour, ls=style,
+                    lw=width)
+        else:
             ax.contour(k1, k2, field.T, levels=[0.0], colors=[colour], linestyles=[style],
                        linewidths=width)
-        else:
-            label = f'{label} ({"everywhere" if inside else "nowhere"} here)'
         handles.append(Line2D([], [], color=colour, ls=style, lw=width, label=label))
+    ax.set_xlim(_edges(k1)[0], _edges(k1)[-1])
+    ax.set_ylim(_edges(k2)[0], _edges(k2)[-1])
     return handles
 
 
