@@ -175,7 +175,8 @@ def _print_certificate(data: dict, preset) -> None:
           f'(largest eigenvalue {check["v_dot_max_eigenvalue"]:+.4g})')
     r = data['desired_equilibrium_residual']
     print(f'q_d under tau_d: interior residual {r["interior_l2"]:.4g} N m/m, tip mismatch '
-          f'{r["tip_moment"]:+.4g} N m -> steady e {r["predicted_final_e"]:+.6g} predicted')
+          f'{r["tip_moment"]:+.4g} N m -> steady e {r["predicted_final_e"]:+.6g} by (3.10) '
+          f'without Delta h*, {r["closed_loop_final_e"]:+.6g} at the rest point q*')
 
 
 def _plant_certificate(preset) -> dict:

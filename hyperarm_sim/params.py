@@ -289,13 +289,13 @@ def resolve_preset(spec: str) -> Path:
     path = Path(spec)
     if path.is_file():
         return path
-    if path.exists():
-        raise ParameterError(spec, 'is not a file')
-    if path.suffix == '' and path.parent == Path('.'):
-        for directory in preset_dirs():
+    if path.suffix == '' and path.parent == Path('.'):  # a name; a folder of that name here
+        for directory in preset_dirs():                # (a run's output, say) does not hide it
             candidate = directory / f'{spec}.yaml'
             if candidate.is_file():
                 return candidate
+    if path.exists():
+        raise ParameterError(spec, 'is not a file')
     names = sorted({p.stem for d in preset_dirs() if d.is_dir() for p in d.glob('*.yaml')})
     raise ParameterError(spec, f'no such params file or preset (presets: {", ".join(names)})')
 

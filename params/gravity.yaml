@@ -10,10 +10,12 @@
 #               not one that dominates it. The bound (2.4) is then eta = rho_g l = 2, which
 #               takes 2 of the 18.3 of margin that (3.4) has without gravity.
 #
-# What gravity changes: the loop rests at q* with max |q*| = 1.42 rad instead of 1.80, the
-# steady e is -0.0094 rad m (predicted by the certificate, reached by `hyperarm simulate
-# gravity --duration 20`), and after the first second the observed ratio ||h(q)|| / ||q|| runs
-# between 0.23 and 1.01, below eta = 2 (over DDS, `hyperarm demo` reports 0.996 at most). The certificate linearises at q*, not at q = 0: there
+# What gravity changes: the loop rests at q* with max |q*| = 1.42 rad instead of 1.84, the
+# steady e at that rest point is -0.0093 rad m (`hyperarm certify gravity --json`:
+# closed_loop_final_e; `hyperarm simulate gravity --duration 20` ends at -0.00934), and after
+# the first second the observed ratio ||h(q)|| / ||q|| runs between 0.23 and 1.01, below
+# eta = 2 (over DDS, `hyperarm demo` reports 0.996 at most). The certificate linearises at
+# q*, not at q = 0: there
 # cos q* falls to 0.15, so the gravity stiffness h'(q*) is a fraction of h'(0) (see
 # docs/REPRODUCTION.md).
 #
