@@ -8,6 +8,8 @@ import math
 from hyperarm_control import cli
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.sampled_data import sampled_spectrum
 from hyperarm_control.law.stability import certify, error_dynamics, live_gain_conditions
 from hyperarm_control.study import gain_map as gain_map_module
 from hyperarm_control.study import sweep_command
@@ -140,3 +142,22 @@ def test_gain_axis_rejects_bad_ranges():
     for low, high, count in ((0, 1, 1), (1, 1, 3), (0, math.inf, 3), (0, 1, 2.0)):
         with pytest.raises(ParameterError):
             gain_axis('k1', low, high, count)
+
+
+def test_the_map_as_simulated_finds_the_hold_edge_and_the_runs_that_chatter_beyond_it():
+    """Remark 3's arm held for 1 ms: large k2 is stable in continuous time, not as simulated."""
+    preset = Preset.load('describing_function', ['grid.nodes=31'])
+    k1s, k2s = np.array([10.0, 18.0]), np.array([1.0, 1.4, 1.8, 2.4, 3.0])  # clear of the edge
+    result = gain_map(preset, k1s, k2s, settling=True, settling_grid=5, sampled_grid=5)
+    assert np.all(result.stable)  # the continuous loop, everywhere
+    edges = result.sampled.edges
+    assert [k1 for k1, _ in edges] == [10.0, 18.0]
+    for k1, k2 in edges:
+        inside = sampled_spectrum(preset.replace(k1=k1, k2=k2 * (1 - 1e-2)))
+        outside = sampled_spectrum(preset.replace(k1=k1, k2=k2 * (1 + 1e-2)))
+        assert inside.stable and not outside.stable
+    unstable = ~(result.sampled.abscissa < 0.0)
+    # Beyond the edge the simulated runs chatter at the actuator limit: no settling time.
+    assert result.settling.saturated == int(unstable.sum()) > 0
+    assert np.all(np.isnan(result.settling.times[unstable]))
+    assert np.all(np.isfinite(result.settling.times[~unstable]))

@@ -14,9 +14,9 @@ point, is what a lockstep run (offline or over DDS) iterates, so its eigenvalues
 from dataclasses import dataclass, replace
 import math
 
+from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
-from hyperarm_control.law.stability import closed_loop_spectrum
-from hyperarm_sim.physics.stepper import ArmState
+from hyperarm_sim.physics.stepper import ArmState, VerletStepper
 import numpy as np
 
 PERTURBATION = 1e-6
@@ -56,18 +56,26 @@ class SampledSpectrum:
 
 
 def sampled_spectrum(preset: Preset) -> SampledSpectrum:
+    """Return the spectrum of one control period of ``preset``'s simulated loop, at q*."""
+    return one_period_spectrum(preset.stepper, preset.law, preset.sim.steps_per_tick,
+                               preset.sim.control_period)
+
+
+def one_period_spectrum(stepper: VerletStepper, law: PDLaw, steps_per_tick: int,
+                        period: float) -> SampledSpectrum:
     """
     Return the spectrum of one control period of the simulated loop, linearised at q*.
 
-    The map is built column by column from the compiled stepper itself (preset.stepper, on
-    the simulated arm, with the law's feedback and without the actuator limit, which the
-    linearisation ignores as the continuous certificate does), by central differences about
-    the rest point q* of the continuous certificate (a fixed point of the scheme too: at
-    rest every kick vanishes).
+    The map is built column by column from the compiled stepper itself (on the simulated
+    arm, with the law's feedback and without the actuator limit, which the linearisation
+    ignores as the continuous certificate does), by central differences about the rest point
+    q* of the continuous loop (a fixed point of the scheme too: at rest every kick vanishes).
     """
-    stepper, law, ticks = preset.stepper, preset.law, preset.sim.steps_per_tick
     feedback = replace(law.feedback, limit=math.inf)
-    q_star = closed_loop_spectrum(stepper.model, law).equilibrium
+    try:
+        q_star = stepper.model.equilibrium(feedback, law.q_desired)
+    except (RuntimeError, np.linalg.LinAlgError):
+        q_star = law.q_desired  # no rest point: linearise at q_d, as the certificate does
     n = q_star.size
     rest = np.concatenate([q_star, np.zeros(n)])
     columns = np.empty((2 * n, 2 * n))
@@ -77,7 +85,7 @@ def sampled_spectrum(preset: Preset) -> SampledSpectrum:
             x = rest.copy()
             x[j] += sign * PERTURBATION
             state = ArmState(x[:n].copy(), x[n:].copy())
-            stepper.advance(state, 1, ticks, feedback)
+            stepper.advance(state, 1, steps_per_tick, feedback)
             ends.append(np.concatenate([state.q, state.v]))
         columns[:, j] = (ends[0] - ends[1]) / (2.0 * PERTURBATION)
-    return SampledSpectrum(np.linalg.eigvals(columns), preset.sim.control_period)
+    return SampledSpectrum(np.linalg.eigvals(columns), period)

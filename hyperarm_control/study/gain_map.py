@@ -16,7 +16,10 @@ At every gain pair of a grid (k1-major arrays, ``[i, j]`` at k1[i], k2[j]):
   these and the paper's conditions use the arm the law is designed for (arm.*), as
   ``hyperarm certify`` does;
 - the simulated 2 % settling time of e where the loop is stable, on a sub-grid of at most
-  ``settling_grid`` points per axis (each run costs milliseconds; docs/GAIN_MAP.md).
+  ``settling_grid`` points per axis (each run costs milliseconds; docs/GAIN_MAP.md);
+- optionally the loop as simulated, the law held for each control period
+  (:mod:`hyperarm_control.law.sampled_data`), on a sub-grid: its abscissa can be positive
+  where the continuous one is negative.
 """
 
 from dataclasses import dataclass
@@ -28,6 +31,7 @@ from typing import Sequence
 from hyperarm_control.law.closed_loop import plant_overrides
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.sampled_data import one_period_spectrum
 from hyperarm_control.study.loop_spectrum import (abscissa_grid, AbscissaGrid,
                                                   closed_loop_abscissa, finite_or_none, law_for)
 from hyperarm_sim.errors import ParameterError
@@ -113,7 +117,71 @@ class SettlingMap:
     """Stable sub-grid points whose decay would need a run longer than SETTLING_MAX_S."""
     diverged: int
     """Runs that the stepper's divergence guard stopped."""
+    saturated: int
+    """Runs that end chattering at the actuator limit (the loop as simulated is unstable,
+    held bounded by the limit): no settling time there."""
     wall_s: float
+
+
+SATURATED_SHARE = 0.5
+"""A run whose moment sits at the actuator limit this share of its second half is saturated."""
+
+
+@dataclass(frozen=True)
+class SampledMap:
+    """The loop as simulated (the law held for a control period) on a sub-grid of the map."""
+
+    abscissa: np.ndarray
+    """ln(one-period spectral radius) / T at each gain pair [1/s]; nan off the sub-grid."""
+    stride: tuple[int, int]
+    period: float
+    """The control period T [s]."""
+    edges: tuple[tuple[float, float], ...]
+    """(k1, k2) where the sampled abscissa crosses 0 along k2, bisected between sub-grid
+    neighbours: the abscissa jumps there as a fast mode leaves the unit circle, so
+    interpolating the sub-grid would misplace the edge."""
+    wall_s: float
+
+
+EDGE_TOL = 1e-3
+"""Relative width in k2 to which each edge of the sampled map is bisected."""
+
+
+def sampled_map(preset: Preset, k1s: np.ndarray, k2s: np.ndarray, grid: int = SETTLING_GRID,
+                progress: bool | None = None) -> SampledMap:
+    """Return the one-period abscissa of the simulated loop on a sub-grid of k1s x k2s."""
+    if isinstance(grid, bool) or not isinstance(grid, int) or grid < 1:
+        raise ParameterError('sampled_grid', 'must be an integer >= 1', grid)
+    start = time.perf_counter()
+    stride = (_stride(len(k1s), grid), _stride(len(k2s), grid))
+    values = np.full((len(k1s), len(k2s)), math.nan)
+    points = [(i, j) for i in range(0, len(k1s), stride[0])
+              for j in range(0, len(k2s), stride[1])]
+    show = sys.stderr.isatty() if progress is None else progress
+
+    def abscissa(k1: float, k2: float) -> float:
+        return one_period_spectrum(preset.stepper, law_for(preset.law, k1, k2),
+                                   preset.sim.steps_per_tick, preset.sim.control_period).abscissa
+
+    for i, j in tqdm(points, unit='pair', desc='as simulated', leave=False, disable=not show):
+        values[i, j] = abscissa(k1s[i], k2s[j])
+    edges = []
+    for i in range(0, len(k1s), stride[0]):
+        column = range(0, len(k2s), stride[1])
+        for j, j_next in zip(column, list(column)[1:]):
+            low, high = k2s[j], k2s[j_next]
+            stable_low = values[i, j] < 0.0
+            if stable_low == (values[i, j_next] < 0.0):
+                continue
+            while high - low > EDGE_TOL * max(abs(low), abs(high), 1e-12):
+                mid = 0.5 * (low + high)
+                if (abscissa(k1s[i], mid) < 0.0) == stable_low:
+                    low = mid
+                else:
+                    high = mid
+            edges.append((float(k1s[i]), 0.5 * (low + high)))
+    return SampledMap(values, stride, preset.sim.control_period, tuple(edges),
+                      time.perf_counter() - start)
 
 
 def _stride(count: int, most: int) -> int:
@@ -142,7 +210,8 @@ def settling_map(preset: Preset, k1s: np.ndarray, k2s: np.ndarray, abscissa: np.
     points = [(i, j) for i in range(0, len(k1s), stride[0])
               for j in range(0, len(k2s), stride[1]) if abscissa[i, j] < 0.0]
     show = sys.stderr.isatty() if progress is None else progress
-    too_slow = diverged = 0
+    too_slow = diverged = saturated = 0
+    limit = preset.gains.tau_limit
     law, stepper, initial = preset.law, preset.stepper, preset.initial_state()
     for i, j in tqdm(points, unit='run', desc='settling', leave=False, disable=not show):
         needed = SETTLING_SPANS * math.log(1.0 / SETTLING_BAND) / -abscissa[i, j]
@@ -157,8 +226,12 @@ def settling_map(preset: Preset, k1s: np.ndarray, k2s: np.ndarray, abscissa: np.
         if run.diverged:
             diverged += 1
             continue
+        late = run.tau[run.t >= 0.5 * run.t[-1]]
+        if np.mean(np.abs(late) >= limit * (1.0 - 1e-12)) > SATURATED_SHARE:
+            saturated += 1
+            continue
         times[i, j] = settling_time(run.t, run.e, SETTLING_BAND)
-    return SettlingMap(times, simulated, stride, too_slow, diverged,
+    return SettlingMap(times, simulated, stride, too_slow, diverged, saturated,
                        time.perf_counter() - start)
 
 
@@ -180,6 +253,8 @@ class GainMap:
     """Wall time of the abscissa map and the conditions (settling is timed apart) [s]."""
     plant: dict
     """The plant.* constants by which the simulated arm differs from the law's (arm.*)."""
+    sampled: SampledMap | None = None
+    """The loop as simulated on a sub-grid; None unless asked for."""
 
     @property
     def k1(self) -> np.ndarray:
@@ -220,19 +295,27 @@ class GainMap:
             data['settling_time_s'] = [[finite_or_none(v) for v in row] for row in s.times]
             data['settling'] = {'stride': list(s.stride), 'runs': int(s.simulated.sum()),
                                 'too_slow': s.too_slow, 'diverged': s.diverged,
+                                'saturated': s.saturated,
                                 'band': SETTLING_BAND, 'wall_s': s.wall_s}
+        if self.sampled is not None:
+            m = self.sampled
+            data['sampled_abscissa'] = [[finite_or_none(v) for v in row] for row in m.abscissa]
+            data['sampled'] = {'stride': list(m.stride), 'control_period': m.period,
+                               'edges': [list(e) for e in m.edges], 'wall_s': m.wall_s}
         return data
 
 
 def gain_map(preset: Preset, k1s: Sequence[float], k2s: Sequence[float],
              settling: bool = True, settling_grid: int = SETTLING_GRID,
-             method: str = 'auto', progress: bool | None = None) -> GainMap:
+             method: str = 'auto', progress: bool | None = None,
+             sampled_grid: int | None = None) -> GainMap:
     """
     Map ``preset``'s closed loop over the gain grid k1s x k2s.
 
     The plant is the simulated arm (``preset.plant_model``), the law the preset's with the
     gains replaced; the conditions are those of the law's own arm.
     ``method`` is abscissa_grid's ('full' forces eigvals at every point, for comparison).
+    With ``sampled_grid``, the loop as simulated is mapped too, on that many gains per axis.
     """
     start = time.perf_counter()
     grid = abscissa_grid(preset.plant_model, preset.law, k1s, k2s, method, progress)
@@ -242,5 +325,7 @@ def gain_map(preset: Preset, k1s: Sequence[float], k2s: Sequence[float],
     own = closed_loop_abscissa(preset.plant_model, preset.law)
     settled = settling_map(preset, grid.k1, grid.k2, grid.abscissa, settling_grid,
                            progress) if settling else None
+    sampled = None if sampled_grid is None else sampled_map(preset, grid.k1, grid.k2,
+                                                            sampled_grid, progress)
     return GainMap(preset.source, preset.grid.nodes, grid, conditions, settled, gains, own,
-                   wall_s, plant_overrides(preset))
+                   wall_s, plant_overrides(preset), sampled)

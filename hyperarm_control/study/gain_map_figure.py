@@ -76,6 +76,22 @@ def _draw_boundaries(ax, gain_map: GainMap) -> list[Line2D]:
     return handles
 
 
+def _draw_sampled(ax, gain_map: GainMap) -> list[Line2D]:
+    """Draw the sampled loop's abscissa = 0 edge on its sub-grid; return the legend handle."""
+    m = gain_map.sampled
+    if m is None:
+        return []
+    s1, s2 = m.stride
+    sub = m.abscissa[::s1, ::s2]
+    label = f'as simulated (law held {m.period:g} s): abscissa = 0'
+    if m.edges:
+        k1, k2 = np.array(m.edges).T
+        ax.plot(k1, k2, color='cyan', ls='--', lw=2.4, marker='o', ms=3)
+    else:
+        label += f' ({"everywhere stable" if np.all(sub < 0.0) else "nowhere stable"} here)'
+    return [Line2D([], [], color='cyan', ls='--', lw=2.4, marker='o', ms=3, label=label)]
+
+
 def _mark_preset(ax, gain_map: GainMap) -> Line2D:
     k1, k2 = gain_map.preset_gains
     label = f'preset k1={k1:g}, k2={k2:g}: abscissa {gain_map.preset_abscissa:+.3g} 1/s'
@@ -110,7 +126,8 @@ def gain_map_figure(gain_map: GainMap, title: str = '') -> Figure:
     bar = fig.colorbar(mesh, ax=ax, ticks=ticks,
                        label='spectral abscissa of the full loop [1/s]')
     bar.ax.set_yticklabels([f'{t:+.3g}' for t in ticks])
-    handles = _draw_boundaries(ax, gain_map) + [_mark_preset(ax, gain_map)]
+    handles = _draw_boundaries(ax, gain_map) + _draw_sampled(ax, gain_map) \
+        + [_mark_preset(ax, gain_map)]
     ax.set_title(f'full closed loop, {gain_map.nodes} nodes ({gain_map.grid.method}, '
                  f'{gain_map.grid.fallbacks} fallbacks)', fontsize=10)
     if panels == 2:
@@ -126,8 +143,8 @@ def gain_map_figure(gain_map: GainMap, title: str = '') -> Figure:
         if 0 < np.sum(field > 0.0) < field.size:
             right.contour(k1, k2, field.T, levels=[0.0], colors=['black'], linewidths=3.2)
         right.set_title(f'simulated settling of e: {int(settling.simulated.sum())} runs on '
-                        f'every {s1} x {s2} gains\n(grey: unstable, off the sub-grid, or too '
-                        f'slow for a {SETTLING_MAX_S:g} s run)', fontsize=10)
+                        f'every {s1} x {s2} gains\n(grey: unstable, off the sub-grid, too '
+                        f'slow for a {SETTLING_MAX_S:g} s run, or saturated)', fontsize=10)
         _mark_preset(right, gain_map)
     for axis in axes:
         axis.set_xlabel('k1 [N m/(rad m)]')

@@ -63,6 +63,11 @@ def add_parser(commands, add_params) -> None:
     sweep.add_argument('--settling-grid', type=_positive_int, default=SETTLING_GRID,
                        metavar='N', help='simulate at most N gains per axis, every '
                        f'ceil(points / N)-th (default: {SETTLING_GRID})')
+    sweep.add_argument('--as-simulated', dest='sampled_grid', type=_positive_int, nargs='?',
+                       const=SETTLING_GRID, metavar='N',
+                       help='also map the loop as simulated, the law held for each control '
+                       f'period, on at most N gains per axis (default N: {SETTLING_GRID}); '
+                       'drawn as its abscissa = 0 edge')
     sweep.add_argument('--method', choices=('auto', 'full'), default='auto',
                        help="'full' takes eigvals at every pair, the reference "
                        '(default: auto, the exact fast path)')
@@ -117,7 +122,16 @@ def _print_map(gain_map, written: Path | None) -> None:
         spread = f', {np.min(times):.3g}..{np.max(times):.3g} s' if times.size else ''
         print(f'settling time of e (2 %): {int(s.simulated.sum())} runs on every '
               f'{s.stride[0]} x {s.stride[1]} gains{spread}; {s.too_slow} too slow to run, '
-              f'{s.diverged} diverged; {s.wall_s:.3g} s')
+              f'{s.diverged} diverged, {s.saturated} chattering at the actuator limit; '
+              f'{s.wall_s:.3g} s')
+    m = gain_map.sampled
+    if m is not None:
+        ran = np.isfinite(m.abscissa)
+        print(f'as simulated (law held for {m.period:g} s): stable at '
+              f'{int(np.sum(m.abscissa[ran] < 0.0))} of {int(ran.sum())} pairs on every '
+              f'{m.stride[0]} x {m.stride[1]} gains; stable in continuous time but not as '
+              f'simulated at {int(np.sum(ran & gain_map.stable & ~(m.abscissa < 0.0)))}; '
+              f'{m.wall_s:.3g} s')
     if written is not None:
         print(f'wrote {written}')
 
@@ -129,7 +143,7 @@ def run(args) -> int:
     preset = Preset.load(args.params, args.overrides)
     result = gain_map(preset, gain_axis('k1', *args.k1), gain_axis('k2', *args.k2),
                       settling=args.settling, settling_grid=args.settling_grid,
-                      method=args.method)
+                      method=args.method, sampled_grid=args.sampled_grid)
     written = None
     if args.plot is not None:
         from hyperarm_control.study.gain_map_figure import save_gain_map
