@@ -94,6 +94,21 @@ def test_tune_checks_its_gains_as_simulated_where_the_paper_gains_fail(capsys):
     assert data['tau_limit'] == preset.gains.tau_limit
 
 
+def test_tune_as_simulated_optimises_the_loop_as_it_runs(capsys):
+    args = ('tune', 'describing_function', '--json', '--set', 'grid.nodes=31',
+            '--uncertainty', 'EI=10%', 'b=0.04:0.08', '--samples', '0')
+    _, out, _ = run_cli(capsys, *args)
+    continuous = json.loads(out)
+    code, out, _ = run_cli(capsys, *args, '--as-simulated')
+    simulated = json.loads(out)
+    assert code == 0
+    # Its objective is the sampled loop's worst abscissa, which the final check recomputes.
+    assert simulated['worst_spectral_abscissa'] == pytest.approx(
+        simulated['sampled']['worst_abscissa'], rel=1e-9)
+    assert simulated['sampled']['worst_abscissa'] <= continuous['sampled']['worst_abscissa']
+    assert simulated['sampled']['unstable_points'] == 0
+
+
 def test_nyquist_writes_its_three_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'nyquist', 'describing_function', '--json', '--plot',
                            str(tmp_path / 'nyq.png'), '--plot-df', str(tmp_path / 'df.png'))

@@ -202,6 +202,10 @@ def add_parser(commands, add_params) -> None:
     tune.add_argument('--k2', type=_gain_range('k2'), metavar='LO:HI',
                       help=f'search bounds of k2 (default: {low:g} to {high:g} times the '
                       "preset's k2)")
+    tune.add_argument('--as-simulated', action='store_true',
+                      help='maximise the worst decay rate of the loop as simulated (the law '
+                      'held for each control period, one period of the stepper) instead of '
+                      'the continuous one; slower')
     tune.add_argument('--search-nodes', type=arguments.count(5, 10_001), default=SEARCH_NODES,
                       metavar='N',
                       help=f"grid of the search (default: {SEARCH_NODES}, or the preset's if "
@@ -290,7 +294,8 @@ def run(args) -> int:
     bar = _progress(float('inf'), 'tune')
     try:
         result = tune(preset, box, args.samples, args.seed, bounds, args.search_nodes,
-                      refine=args.refine, on_evaluation=None if bar is None else bar.update)
+                      refine=args.refine, on_evaluation=None if bar is None else bar.update,
+                      as_simulated=args.as_simulated)
     finally:
         if bar is not None:
             bar.close()

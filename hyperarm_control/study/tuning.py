@@ -381,20 +381,21 @@ def _initial_active(box: UncertaintyBox, abscissae: np.ndarray) -> list[int]:
 
 def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, seed: int = 0,
          bounds: GainBounds | None = None, search_nodes: int = SEARCH_NODES,
-         refine: bool = False, on_evaluation: Callable[[int], object] | None = None
-         ) -> TuneResult:
+         refine: bool = False, on_evaluation: Callable[[int], object] | None = None,
+         as_simulated: bool = False) -> TuneResult:
     """
     Return the gains within ``bounds`` with the largest worst-case decay rate over ``box``.
 
     The points are the box's corners and ``samples`` seeded samples, as :func:`worst_case`
-    takes them; see the module docstring for the search.
+    takes them; see the module docstring for the search. With ``as_simulated`` the decay
+    rate is that of the loop as simulated, the law held for each control period.
     """
     started = time.perf_counter()
     if samples < 0:
         raise ParameterError('--samples', 'must be >= 0', samples)
     bounds = bounds or default_gain_bounds(preset.gains)
     nodes = min(search_nodes, preset.grid.nodes)
-    family = PlantFamily(preset, box, nodes, on_evaluation)
+    family = PlantFamily(preset, box, nodes, on_evaluation, as_simulated)
     points = box.points(samples, seed)
     search = _Search(family, points, bounds)
     free = search.free
@@ -450,7 +451,7 @@ def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, se
     k1, k2 = search.gains(x)
     sensitivity = _sensitivity(search, x)
     search_worst = float(np.max(search.everywhere(x)))
-    full_grid = PlantFamily(preset, box, None, on_evaluation)
+    full_grid = PlantFamily(preset, box, None, on_evaluation, as_simulated)
     tuned = worst_case(preset, box, samples, seed, k1=k1, k2=k2, refine=refine,
                        family=full_grid)
     paper = worst_case(preset, box, samples, seed, family=full_grid)

@@ -308,13 +308,17 @@ class PlantFamily:
     The plants of one box on one grid, and the nominal law at any gains.
 
     Counts every closed loop it evaluates, and reports each one to ``on_evaluation`` (a
-    progress bar's update) when given.
+    progress bar's update) when given. With ``as_simulated`` a loop's abscissa is that of one
+    control period of the stepper under the held law (hyperarm_control/law/sampled_data.py),
+    +inf where the preset's dt breaks the plant's CFL limit; otherwise the continuous one.
     """
 
     def __init__(self, preset: Preset, box: UncertaintyBox, nodes: int | None = None,
-                 on_evaluation: Callable[[int], object] | None = None) -> None:
+                 on_evaluation: Callable[[int], object] | None = None,
+                 as_simulated: bool = False) -> None:
         self.preset = preset
         self.box = box
+        self.as_simulated = as_simulated
         own = nodes is None or nodes == preset.grid.nodes
         self.grid = preset.grid if own else Grid(preset.arm.length, nodes)
         self.output = preset.output if own else OutputFunctional(self.grid)
@@ -352,7 +356,19 @@ class PlantFamily:
 
     def abscissa(self, point: Sequence[float], law: PDLaw) -> float:
         """Return the spectral abscissa of the plant at ``point`` under ``law`` [1/s]."""
-        return self._count(plant_abscissa(self.model(point), law))
+        return self._count(self._loop_abscissa(self.model(point), law))
+
+    def _loop_abscissa(self, model: ArmModel, law: PDLaw) -> float:
+        if not self.as_simulated:
+            return plant_abscissa(model, law)
+        from hyperarm_control.law.sampled_data import one_period_spectrum
+        from hyperarm_sim.physics.stepper import VerletStepper
+        sim = self.preset.sim
+        try:
+            stepper = VerletStepper(model, sim.dt)
+        except ParameterError:  # dt beyond this plant's CFL limit: it cannot be run
+            return math.inf
+        return one_period_spectrum(stepper, law, sim.steps_per_tick, sim.control_period).abscissa
 
     def abscissae(self, points: np.ndarray, law: PDLaw) -> np.ndarray:
         """Return the spectral abscissa at each row of ``points``."""
@@ -360,7 +376,7 @@ class PlantFamily:
 
     def nominal_abscissa(self, law: PDLaw) -> float:
         """Return the spectral abscissa of the nominal arm (the law's own) under ``law``."""
-        return self._count(plant_abscissa(self.nominal_model(), law))
+        return self._count(self._loop_abscissa(self.nominal_model(), law))
 
     def nominal_model(self) -> ArmModel:
         """Return the nominal arm on this grid (the preset's own model on its own grid)."""
