@@ -372,6 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             data = certificate.to_dict()
             data.update(proof_report(preset.model, preset.law, certificate.weights))
             data['sampled_data'] = sampled_spectrum(preset).to_dict()
+            data['rest_beyond_limit'] = abs(data['equilibrium_tau']) >= preset.gains.tau_limit
             data.update(_plant_certificate(preset))
             report = robust_command.uncertainty_report(preset, args)
             if report is not None:
@@ -390,6 +391,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                       f'{"STABLE" if sampled["stable"] else "UNSTABLE"}  (one-period spectral '
                       f'radius {sampled["spectral_radius"]:.6g}, '
                       f'{sampled["abscissa"]:+.6g} 1/s)')
+                if data['rest_beyond_limit']:
+                    rest = abs(data['equilibrium_tau'])
+                    print(f'NOTE: the rest point needs |tau*| = {rest:.4g} N m, beyond '
+                          f'tau_limit {preset.gains.tau_limit:g} N m: the loop rests at the '
+                          'limit instead, which neither spectrum above describes')
                 if report is not None:
                     print('\n'.join(robust_command.uncertainty_lines(report)))
             return 0

@@ -109,6 +109,14 @@ def test_tune_as_simulated_optimises_the_loop_as_it_runs(capsys):
     assert simulated['sampled']['unstable_points'] == 0
 
 
+def test_certify_says_when_the_rest_point_lies_beyond_the_actuator_limit(capsys):
+    _, out, _ = run_cli(capsys, 'certify', 'gravity', '--json', '--set', 'tau_limit=0.5')
+    data = json.loads(out)
+    assert data['rest_beyond_limit'] and abs(data['equilibrium_tau']) > 0.5
+    _, out, _ = run_cli(capsys, 'certify', 'gravity', '--json')
+    assert json.loads(out)['rest_beyond_limit'] is False
+
+
 def test_nyquist_writes_its_three_figures(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'nyquist', 'describing_function', '--json', '--plot',
                            str(tmp_path / 'nyq.png'), '--plot-df', str(tmp_path / 'df.png'))
@@ -176,6 +184,8 @@ BAD_INPUTS = [
      '--plot-k2'),
     (['nyquist', 'describing_function', '--k2', '1e300'], '--k2'),
     (['nyquist', 'describing_function', '--amplitude', '1e-320'], '--amplitude'),
+    (['tune', 'stable', '--as-simulated', '--search-nodes', '21', '--uncertainty', 'EI=100:200',
+      '--samples', '0'], '--as-simulated'),
 ]
 
 

@@ -161,3 +161,13 @@ def test_the_map_as_simulated_finds_the_hold_edge_and_the_runs_that_chatter_beyo
     assert result.settling.saturated == int(unstable.sum()) > 0
     assert np.all(np.isnan(result.settling.times[unstable]))
     assert np.all(np.isfinite(result.settling.times[~unstable]))
+
+
+def test_a_loop_resting_at_the_actuator_limit_is_not_counted_as_chattering():
+    preset = Preset.load('gravity', ['grid.nodes=21', 'arm.elastic=0', 'tau_limit=0.5',
+                                     'safe_moment=0.3'])
+    result = gain_map(preset, np.array([10.0, 30.0]), np.array([1.0, 3.0]), settling=True,
+                      settling_grid=2)
+    run = run_closed_loop(preset, 30.0).result
+    assert np.all(np.abs(run.tau[run.t > 20.0]) == 0.5)  # it rests at the limit
+    assert result.settling.saturated == 0 and np.all(np.isfinite(result.settling.times))

@@ -118,13 +118,15 @@ class SettlingMap:
     diverged: int
     """Runs that the stepper's divergence guard stopped."""
     saturated: int
-    """Runs that end chattering at the actuator limit (the loop as simulated is unstable,
-    held bounded by the limit): no settling time there."""
+    """Runs that end at the actuator limit although their rest point's moment is inside it:
+    chattering (the loop as simulated is unstable, held bounded by the limit), so no
+    settling time there. A loop whose rest point needs the limit is not counted."""
     wall_s: float
 
 
 SATURATED_SHARE = 0.5
-"""A run whose moment sits at the actuator limit this share of its second half is saturated."""
+"""A run whose moment sits at the actuator limit this share of its second half, while its
+rest point's moment is inside the limit, is chattering."""
 
 
 @dataclass(frozen=True)
@@ -188,6 +190,15 @@ def _stride(count: int, most: int) -> int:
     return max(1, -(-count // most))
 
 
+def _rest_moment(preset: Preset, law) -> float:
+    """Return the moment at the simulated arm's rest point under ``law``, before the limit."""
+    try:
+        rest = preset.plant_model.equilibrium(law.feedback, law.q_desired)
+    except (RuntimeError, np.linalg.LinAlgError):
+        return math.inf  # no rest point: a run at the limit is not told apart
+    return float(law.feedback.unclipped(rest, np.zeros_like(rest)))
+
+
 def settling_map(preset: Preset, k1s: np.ndarray, k2s: np.ndarray, abscissa: np.ndarray,
                  settling_grid: int = SETTLING_GRID, progress: bool | None = None
                  ) -> SettlingMap:
@@ -227,8 +238,9 @@ def settling_map(preset: Preset, k1s: np.ndarray, k2s: np.ndarray, abscissa: np.
             diverged += 1
             continue
         late = run.tau[run.t >= 0.5 * run.t[-1]]
-        if np.mean(np.abs(late) >= limit * (1.0 - 1e-12)) > SATURATED_SHARE:
-            saturated += 1
+        if np.mean(np.abs(late) >= limit * (1.0 - 1e-12)) > SATURATED_SHARE \
+                and abs(_rest_moment(preset, point_law)) < limit:
+            saturated += 1  # at the limit although its rest point is not: chattering
             continue
         times[i, j] = settling_time(run.t, run.e, SETTLING_BAND)
     return SettlingMap(times, simulated, stride, too_slow, diverged, saturated,

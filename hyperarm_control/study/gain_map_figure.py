@@ -83,13 +83,17 @@ def _draw_sampled(ax, gain_map: GainMap) -> list[Line2D]:
         return []
     s1, s2 = m.stride
     sub = m.abscissa[::s1, ::s2]
-    label = f'as simulated (law held {m.period:g} s): abscissa = 0'
-    if m.edges:
+    label = f'as simulated (law held {m.period:g} s): abscissa = 0, bisected along k2'
+    if m.edges:  # each bisected crossing on its own: a column can cross more than once
         k1, k2 = np.array(m.edges).T
-        ax.plot(k1, k2, color='cyan', ls='--', lw=2.4, marker='o', ms=3)
-    else:
-        label += f' ({"everywhere stable" if np.all(sub < 0.0) else "nowhere stable"} here)'
-    return [Line2D([], [], color='cyan', ls='--', lw=2.4, marker='o', ms=3, label=label)]
+        ax.plot(k1, k2, color='cyan', ls='none', marker='o', ms=5, mec='black', mew=0.6)
+    stable = sub < 0.0
+    if np.all(stable) or not np.any(stable):
+        label += f' ({"everywhere stable" if np.all(stable) else "nowhere stable"} here)'
+    elif not m.edges:
+        label += ' (no crossing along k2 here)'
+    return [Line2D([], [], color='cyan', ls='none', marker='o', ms=5, mec='black', mew=0.6,
+                   label=label)]
 
 
 def _mark_preset(ax, gain_map: GainMap) -> Line2D:

@@ -133,11 +133,13 @@ def _point(point: dict) -> str:
 def _sampled_line(name: str, sampled: dict) -> str:
     """Say how the loop runs at the box's points with the law held for a control period."""
     if sampled['worst_abscissa'] is None:
-        return f'  as simulated ({name}): no plant of the box meets the CFL limit of dt'
-    verdict = 'STABLE at every point' if not sampled['unstable_points'] else \
-        f'UNSTABLE at {sampled["unstable_points"]} of {sampled["points"]} points'
-    refused = f', {sampled["cfl_refused"]} past the CFL limit of dt' if sampled['cfl_refused'] \
-        else ''
+        return (f'  as simulated ({name}): the stepper refuses every plant of the box at this dt '
+                '(CFL or damping limit)')
+    verdict = f'STABLE at every point run ({sampled["points"]})' if not \
+        sampled['unstable_points'] else \
+        f'UNSTABLE at {sampled["unstable_points"]} of {sampled["points"]} points run'
+    refused = f', {sampled["refused"]} refused by the stepper at this dt (CFL or damping ' \
+        'limit)' if sampled['refused'] else ''
     return (f'  as simulated ({name}, law held for {sampled["control_period"]:g} s): {verdict}'
             f'{refused}; worst one-period abscissa {sampled["worst_abscissa"]:+.6g} 1/s at '
             f'{_point(sampled["worst_point"])}')

@@ -37,6 +37,8 @@ from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.uncertainty import (DEFAULT_SAMPLES, PlantFamily, UncertaintyBox,
                                                 worst_case, WorstCase)
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.physics.model import ArmModel
+from hyperarm_sim.physics.stepper import VerletStepper
 from hyperarm_sim.settings import PDGains
 import numpy as np
 from scipy import optimize
@@ -379,6 +381,21 @@ def _initial_active(box: UncertaintyBox, abscissae: np.ndarray) -> list[int]:
     return active
 
 
+def _check_steppable(preset: Preset, box: UncertaintyBox, points: np.ndarray) -> None:
+    """Refuse a box whose plants the stepper cannot run at the preset's dt and grid."""
+    refused = 0
+    for point in points:
+        try:
+            VerletStepper(ArmModel(box.plant(point), preset.grid), preset.sim.dt)
+        except ParameterError:
+            refused += 1
+    if refused:
+        raise ParameterError('--as-simulated', f'the stepper refuses {refused} of '
+                             f'{len(points)} plants of the box at dt = {preset.sim.dt:g} s '
+                             f'on {preset.grid.nodes} nodes (CFL or damping limit): they '
+                             'cannot be simulated; narrow the box or lower dt')
+
+
 def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, seed: int = 0,
          bounds: GainBounds | None = None, search_nodes: int = SEARCH_NODES,
          refine: bool = False, on_evaluation: Callable[[int], object] | None = None,
@@ -395,6 +412,8 @@ def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, se
         raise ParameterError('--samples', 'must be >= 0', samples)
     bounds = bounds or default_gain_bounds(preset.gains)
     nodes = min(search_nodes, preset.grid.nodes)
+    if as_simulated:
+        _check_steppable(preset, box, box.points(samples, seed))
     family = PlantFamily(preset, box, nodes, on_evaluation, as_simulated)
     points = box.points(samples, seed)
     search = _Search(family, points, bounds)

@@ -310,7 +310,8 @@ class PlantFamily:
     Counts every closed loop it evaluates, and reports each one to ``on_evaluation`` (a
     progress bar's update) when given. With ``as_simulated`` a loop's abscissa is that of one
     control period of the stepper under the held law (hyperarm_control/law/sampled_data.py),
-    +inf where the preset's dt breaks the plant's CFL limit; otherwise the continuous one.
+    +inf where the preset's dt breaks the plant's CFL or damping limit (the stepper refuses
+    it); otherwise the continuous one.
     """
 
     def __init__(self, preset: Preset, box: UncertaintyBox, nodes: int | None = None,
@@ -366,7 +367,7 @@ class PlantFamily:
         sim = self.preset.sim
         try:
             stepper = VerletStepper(model, sim.dt)
-        except ParameterError:  # dt beyond this plant's CFL limit: it cannot be run
+        except ParameterError:  # dt past this plant's CFL or damping limit: it cannot be run
             return math.inf
         return one_period_spectrum(stepper, law, sim.steps_per_tick, sim.control_period).abscissa
 
@@ -556,23 +557,16 @@ def sampled_worst_case(preset: Preset, worst: WorstCase) -> dict:
     The worst case and the search use the continuous spectrum; the simulator and the nodes
     hold the law for a control period, which can destabilise a loop the continuous spectrum
     calls stable (hyperarm_control/law/sampled_data.py). This checks the result the way it
-    will run: one control period of the stepper on each plant of the box.
+    will run: one control period of the stepper on each plant of the box, the same plants
+    (box.plant) as the search's.
     """
-    from hyperarm_control.law.sampled_data import sampled_spectrum
-    abscissae = []
-    for point in worst.points:
-        changes = {name.replace('arm.', 'plant__'): value
-                   for name, value in worst.box.describe_dotted(point).items()}
-        try:
-            plant = preset.replace(k1=worst.k1, k2=worst.k2, **changes)
-            abscissae.append(sampled_spectrum(plant).abscissa)
-        except ParameterError:  # the stepper's dt breaks this plant's CFL limit: no run
-            abscissae.append(math.nan)
-    values = np.array(abscissae)
+    family = PlantFamily(preset, worst.box, None, as_simulated=True)
+    law = family.law(worst.k1, worst.k2)
+    values = np.array([family.abscissa(point, law) for point in worst.points])
     ran = np.isfinite(values)
-    index = int(np.nanargmax(values)) if ran.any() else 0
+    index = int(np.argmax(np.where(ran, values, -np.inf))) if ran.any() else 0
     return {'control_period': preset.sim.control_period,
             'worst_abscissa': float(values[index]) if ran.any() else None,
             'worst_point': worst.box.describe(worst.points[index]) if ran.any() else None,
             'unstable_points': int(np.sum(values[ran] >= 0.0)),
-            'points': int(ran.sum()), 'cfl_refused': int((~ran).sum())}
+            'points': int(ran.sum()), 'refused': int((~ran).sum())}
