@@ -16,6 +16,7 @@ import math
 
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import linearisation_point
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
 import numpy as np
 
@@ -72,10 +73,7 @@ def one_period_spectrum(stepper: VerletStepper, law: PDLaw, steps_per_tick: int,
     q* of the continuous loop (a fixed point of the scheme too: at rest every kick vanishes).
     """
     feedback = replace(law.feedback, limit=math.inf)
-    try:
-        q_star = stepper.model.equilibrium(feedback, law.q_desired)
-    except (RuntimeError, np.linalg.LinAlgError):
-        q_star = law.q_desired  # no rest point: linearise at q_d, as the certificate does
+    q_star = linearisation_point(stepper.model, law)
     n = q_star.size
     rest = np.concatenate([q_star, np.zeros(n)])
     columns = np.empty((2 * n, 2 * n))

@@ -282,12 +282,23 @@ class Spectrum:
         return int(np.sum(self.eigenvalues.real > UNSTABLE_TOL))
 
 
+def rest_point(model: ArmModel, law: PDLaw) -> np.ndarray | None:
+    """Return q*, where ``model`` rests under ``law`` (without its limit); None if none."""
+    try:
+        return model.equilibrium(law.feedback, law.q_desired)
+    except (RuntimeError, np.linalg.LinAlgError):
+        return None
+
+
+def linearisation_point(model: ArmModel, law: PDLaw) -> np.ndarray:
+    """Return q*, or q_d, the loop's target, where there is no rest point: every spectrum's."""
+    q_star = rest_point(model, law)
+    return law.q_desired if q_star is None else q_star
+
+
 def closed_loop_spectrum(model: ArmModel, law: PDLaw) -> Spectrum:
     """Linearise the closed loop at its equilibrium and take all its eigenvalues."""
-    try:
-        q_star = model.equilibrium(law.feedback, law.q_desired)
-    except (RuntimeError, np.linalg.LinAlgError):
-        q_star = law.q_desired  # no rest point: linearise at q_d, the loop's target
+    q_star = linearisation_point(model, law)
     eigenvalues = np.linalg.eigvals(model.closed_loop_matrix(law.feedback, q_star))
     tau_star = float(law.feedback.unclipped(q_star, np.zeros_like(q_star)))
     return Spectrum(eigenvalues, q_star, tau_star)

@@ -32,6 +32,7 @@ from hyperarm_control.law.closed_loop import plant_overrides
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.sampled_data import one_period_spectrum
+from hyperarm_control.law.stability import rest_point
 from hyperarm_control.study.loop_spectrum import (abscissa_grid, AbscissaGrid,
                                                   closed_loop_abscissa, finite_or_none, law_for)
 from hyperarm_sim.errors import ParameterError
@@ -192,9 +193,8 @@ def _stride(count: int, most: int) -> int:
 
 def _rest_moment(preset: Preset, law) -> float:
     """Return the moment at the simulated arm's rest point under ``law``, before the limit."""
-    try:
-        rest = preset.plant_model.equilibrium(law.feedback, law.q_desired)
-    except (RuntimeError, np.linalg.LinAlgError):
+    rest = rest_point(preset.plant_model, law)
+    if rest is None:
         return math.inf  # no rest point: a run at the limit is not told apart
     return float(law.feedback.unclipped(rest, np.zeros_like(rest)))
 

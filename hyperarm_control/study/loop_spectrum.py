@@ -40,6 +40,7 @@ import sys
 from typing import Sequence
 
 from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_control.law.stability import linearisation_point
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.feedback import FASTMATH, LinearFeedback
 from hyperarm_sim.physics.model import ArmModel
@@ -261,10 +262,7 @@ def stiffness_depends_on_q(model: ArmModel) -> bool:
 
 def equilibrium(model: ArmModel, law: PDLaw) -> np.ndarray:
     """Return q*, the rest shape that closed_loop_spectrum linearises at (q_d if none)."""
-    try:
-        return model.equilibrium(law.feedback, law.q_desired)
-    except (RuntimeError, np.linalg.LinAlgError):
-        return law.q_desired
+    return linearisation_point(model, law)
 
 
 @dataclass(frozen=True)

@@ -100,8 +100,7 @@ def _solve_s(nodes: int) -> float:
 def _box(preset, args):
     from hyperarm_control.study.uncertainty import build_box
     box = build_box(preset.arm, args.uncertainty)
-    plant = getattr(preset, 'plant', preset.arm)
-    if plant != preset.arm:
+    if preset.plant != preset.arm:
         from dataclasses import replace
         box = replace(box, notes=box.notes + (
             'plant.* overrides are ignored here: the box is centred on arm.*, the constants '

@@ -26,6 +26,7 @@ from typing import Callable, Sequence
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import rest_point
 from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.loop_spectrum import closed_loop_abscissa
 from hyperarm_sim.config import checked, parameters
@@ -80,11 +81,7 @@ def has_equilibrium(plant_model: ArmModel, law: PDLaw) -> bool:
     :func:`closed_loop_spectrum` linearises at q_d when there is none; that spectrum then
     describes no rest point, and the point is counted and reported.
     """
-    try:
-        plant_model.equilibrium(law.feedback, law.q_desired)
-    except (RuntimeError, np.linalg.LinAlgError):
-        return False
-    return True
+    return rest_point(plant_model, law) is not None
 
 
 def _number(text: str, what: str, spec: str) -> float:
