@@ -5,6 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
+# Workers of pytest-xdist; each takes its own range of DDS domains (test/ros_harness.py).
+PYTEST_WORKERS ?= 2
 
 .PHONY: demo test bench venv clean
 
@@ -24,7 +26,7 @@ demo: $(STAMP)
 
 # pytest exits 5 when it collects nothing: a suite that ran no test is not green.
 test: $(STAMP)
-	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
 

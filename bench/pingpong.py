@@ -28,6 +28,7 @@ from hyperarm_sim.wire.cdr_columns import joint_state_layout, wrench_stamped_lay
 from hyperarm_sim.wire.raw_message import RawMessage, read_stamp_ns
 import numpy as np
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
@@ -36,6 +37,20 @@ from sensor_msgs.msg import JointState
 NODES = 101
 PERIOD_NS = 1_000_000
 STATE, COMMAND = '/hyperarm_bench/state', '/hyperarm_bench/command'
+
+
+def spin_until(owner: Node, event: threading.Event) -> None:
+    """
+    Spin the owner's executor until ``event``, as run_node spins a node's.
+
+    With the loop's ``executor`` way this is where the messages are taken; with ``rcl`` it
+    only waits, as a node's executor does beside its loop thread.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(owner)
+    while not event.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    executor.remove_node(owner)
 
 
 def echo() -> None:
@@ -53,7 +68,7 @@ def echo() -> None:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     loop.start()
-    stop.wait()
+    spin_until(owner, stop)
     loop.stop()
     owner.destroy_node()
 
@@ -98,7 +113,7 @@ def ping(duration_s: float) -> dict:
     time.sleep(1.0)  # let discovery settle in both directions
     start_ns[0] = time.monotonic_ns()
     loop.start(next_deadline, send)
-    done.wait()
+    spin_until(owner, done)
     time.sleep(0.1)  # the last answers
     loop.stop()
     owner.destroy_node()

@@ -16,10 +16,11 @@ from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
+from hyperarm_sim.config.params import DEFAULT_PRESET
 from hyperarm_sim.errors import ComputationError, ParameterError
 import numpy as np
 
-DEMO_PRESET = 'gravity'
+DEMO_PRESET = DEFAULT_PRESET
 
 DESCRIPTION = """\
 Simulate and control a planar hyper-redundant (continuum, tendon-driven) arm: the hyperbolic
@@ -281,7 +282,7 @@ def _demo(args) -> int:
           f'{preset.source}')
     print(f'final e {summary["final_e"]:+.6g} (certificate predicts '
           f'{preset_prediction(preset):+.6g}), settling time (2 %) '
-          f'{summary["settling_time_s"]:.3g} s')
+          f'{summary["settling_time_s"]:.4g} s')
     print(f'loop latency p50 {summary["latency_p50_ms"]:.3f} ms, p99 '
           f'{summary["latency_p99_ms"]:.3f} ms, {summary["lost_commands"]} lost commands, '
           f'{summary["answered_commands"]} answered')
@@ -327,10 +328,10 @@ def _analyze(args) -> int:
     if other is not None:
         print()
         print('\n'.join(report_lines(other)))
-        print(f'\n{"metric":<18} {args.bag.name:>16} {args.compare.name:>16}')
+        print(f'\n{"metric":<24} {args.bag.name:>16} {args.compare.name:>16}')
         for key in COMPARED:
             a, b = public(metrics)[key], public(other)[key]
-            print(f'{key:<18} {_cell(a):>16} {_cell(b):>16}')
+            print(f'{key:<24} {_cell(a):>16} {_cell(b):>16}')
     for path in written:
         print(f'wrote {path}')
     return 0
@@ -365,15 +366,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == 'certify':
             from hyperarm_control.law.presets import Preset
             from hyperarm_control.law.proof_check import proof_report
+            from hyperarm_control.law.recovery import recovery_window
             from hyperarm_control.law.sampled_data import sampled_spectrum
             from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
             data = certificate.to_dict()
             data.update(proof_report(preset.model, preset.law, certificate.weights))
-            data['sampled_data'] = sampled_spectrum(preset).to_dict()
+            one_period = sampled_spectrum(preset)
+            data['sampled_data'] = one_period.to_dict()
             data['rest_beyond_limit'] = abs(data['equilibrium_tau']) >= preset.gains.tau_limit
             data.update(_plant_certificate(preset))
+            data['recovery_window'] = recovery_window(preset, certificate, one_period).to_dict()
             report = robust_command.uncertainty_report(preset, args)
             if report is not None:
                 data['uncertainty'] = report
@@ -391,6 +395,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                       f'{"STABLE" if sampled["stable"] else "UNSTABLE"}  (one-period spectral '
                       f'radius {sampled["spectral_radius"]:.6g}, '
                       f'{sampled["abscissa"]:+.6g} 1/s)')
+                window = data['recovery_window']
+                if window['window_s'] is None:
+                    print(f'recovery window: not applicable: {window["reason"]}')
+                else:
+                    low, high = window['bracket']
+                    length = f'{low:g} s (bisection bracket {low:g} to {high:g} s)' \
+                        if math.isfinite(window['window_s']) else \
+                        f'inf (more than the {low:g} s searched)'
+                    print(f'recovery window: {length} of open loop under the safe moment '
+                          f'{window["safe_moment"]:g} N m from the rest point q*, after which '
+                          f'the law brings every node within {window["tolerance"]:g} rad '
+                          f'and {window["tolerance"]:g} rad/s of q* for the last '
+                          f'{window["dwell_s"]:g} s of {window["horizon_s"]:g} s')
                 if data['rest_beyond_limit']:
                     rest = abs(data['equilibrium_tau'])
                     print(f'NOTE: the rest point needs |tau*| = {rest:.4g} N m, beyond '

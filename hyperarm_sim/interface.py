@@ -77,11 +77,18 @@ def join_namespace(namespace: str, relative: str) -> str:
 # --- QoS --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class QosSpec:
-    """A QoS profile as the contract states it: keep-last depth, reliability, durability."""
+    """
+    A QoS profile as the contract states it: history, reliability, durability.
+
+    ``keep_all`` is KEEP_ALL history: a reliable writer keeps every sample until each
+    reliable reader has acknowledged it, a reader keeps it until it is taken. ``depth`` is
+    then passed on but bounds nothing; the DDS resource limits do.
+    """
 
     depth: int
     reliable: bool
     transient_local: bool = False
+    keep_all: bool = False
 
 
 LOOP_QOS = QosSpec(depth=10, reliable=False)
@@ -93,13 +100,29 @@ retransmission that would arrive too late to matter. ``ros2 topic echo`` and ros
 to it; a default (reliable) subscription does not match it.
 """
 
-LOCKSTEP_QOS = QosSpec(depth=1000, reliable=True, transient_local=True)
+LOCKSTEP_QOS = QosSpec(depth=1000, reliable=True, transient_local=True, keep_all=True)
 """
-The simulator's state and moment writers in lockstep: reliable, transient-local, deep.
+The simulator's state and moment writers in lockstep: reliable, transient-local, keep all.
 
-A reliable reader (a recorder, a test) sees every state of a deterministic run even if it
-lags by up to 1000 states, and one that joins late, even after the run, gets the last
-thousand.
+A reliable reader (a recorder, a test) sees every state of a deterministic run: a writer
+whose reliable reader falls behind waits for it instead of overwriting what that reader
+has not acknowledged. With Fast DDS (rmw_fastrtps sets neither resource limits nor
+max_blocking_time, so Fast DDS's defaults hold) the writer holds up to
+``resource_limits.max_samples`` = 5000 samples; a publish on a full history waits for the
+oldest one's acknowledgement for ``reliability.max_blocking_time`` = 100 ms, then sends
+nothing and fails (rmw returns RMW_RET_ERROR, "cannot publish data", and rclpy's
+``publish`` raises ``RCLError``, "Failed to publish"), holding the GIL while it waits. Only a
+reliable reader that stops acknowledging fills it: one whose process stopped, or a
+KEEP_ALL reader (the recorder) that stops taking, once 5000 samples wait in it and the
+writer holds the 5000 it refused. A keep-last reader acknowledges what it overwrites. A
+reader that joins late, even after the run, gets what the history holds: the last 5000
+states.
+"""
+
+LOCKSTEP_CLOCK_QOS = QosSpec(depth=1000, reliable=True, keep_all=True)
+"""
+The simulator's /clock writer in lockstep: reliable and keep all, as the state, so that a
+recorder that lags gets every tick; volatile, as /clock is, so any subscription matches it.
 """
 
 EVENT_QOS = QosSpec(depth=10, reliable=True)

@@ -53,10 +53,10 @@ def generate_launch_description() -> LaunchDescription:
              condition=IfCondition(LaunchConfiguration('record'))),
         Node(package='hyperarm', executable='sim_node', name='hyperarm_sim',
              namespace=namespace,
-             # The run starts at the controller's first answer, and with a recorder only once
-             # it follows every topic, so that the bag begins with the first state.
-             parameters=[params, {'lockstep': lockstep, 'start_on_answer': True,
-                                  'wait_for_subscribers': 1,
+             # The run starts at the controller's first answer (the simulator's default), and
+             # with a recorder only once it follows every topic, so that the bag begins with
+             # the first state.
+             parameters=[params, {'lockstep': lockstep, 'wait_for_subscribers': 1,
                                   'wait_for_all_readers': record}], output='screen'),
         Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',
              namespace=namespace,

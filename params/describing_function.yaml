@@ -29,6 +29,7 @@
     safe_moment: -3.8      # held when commands go stale: tau_d
     tau_limit: 15.08       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
+    recovery_window: .inf  # past the 10 s searched (`hyperarm certify describing_function`)
 /**/hyperarm_controller:
   ros__parameters:
     k1: 18.0

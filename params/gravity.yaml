@@ -43,6 +43,7 @@
     safe_moment: -3.8      # held when commands go stale: tau_d
     tau_limit: 18.85       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
+    recovery_window: 2.03  # `hyperarm certify gravity`: 2.031 s, rounded down
 /**/hyperarm_controller:
   ros__parameters:
     k1: 18.0

@@ -28,6 +28,7 @@
     safe_moment: -3.8      # held when commands go stale: tau_d
     tau_limit: 18.85       # EI kappa_max, kappa_max = 4 pi rad/m (see the top)
     command_timeout: 0.1
+    recovery_window: 0.0   # not stable, no rest point (`hyperarm certify paper_section4`)
 /**/hyperarm_controller:
   ros__parameters:
     k1: 18.0

@@ -18,8 +18,8 @@ import tempfile
 import time
 from typing import Callable, Iterator
 
+from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import ANALYSIS_NODE, CONTROLLER_NODE, QosSpec, RECORDER_NODE, SIM_NODE
-from hyperarm_sim.params import section_key
 from hyperarm_sim.ros.node_support import qos_profile
 import rclpy
 from rclpy.context import Context
@@ -29,7 +29,24 @@ from rclpy.qos import QoSProfile
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-_DOMAINS = itertools.count(20 + os.getpid() % 40)
+
+
+def _domain_range() -> range:
+    """
+    Return the DDS domains this test process may use: 1..100, or its share under xdist.
+
+    The workers of ``pytest -n N`` run tests at the same time on one host, so each takes a
+    range of its own; tests within a worker run one after another and end their processes.
+    """
+    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw'))
+    span = 100 // workers
+    return range(1 + worker * span, 1 + (worker + 1) * span)
+
+
+_RANGE = list(_domain_range())
+_START = os.getpid() % len(_RANGE)  # another suite on the host most likely starts elsewhere
+_DOMAINS = itertools.cycle(_RANGE[_START:] + _RANGE[:_START])
 
 
 def ros_env(domain: int) -> dict[str, str]:
@@ -43,7 +60,7 @@ def ros_env(domain: int) -> dict[str, str]:
 
 def new_domain() -> int:
     """Return a domain id no other test of this run uses."""
-    return next(_DOMAINS) % 100 + 1
+    return next(_DOMAINS)
 
 
 NODE_SECTIONS = {'hyperarm_sim.ros.sim_node': section_key(SIM_NODE),
@@ -134,12 +151,14 @@ class Probe:
         self.node.create_subscription(msg_type, topic, received.append, qos_profile(qos))
         return received
 
-    def spin_until(self, done: Callable[[], bool], timeout: float, what: str = '') -> None:
-        """Spin until ``done()`` or fail after ``timeout`` seconds."""
+    def spin_until(self, done: Callable[[], bool], timeout: float,
+                   what: str | Callable[[], str] = '') -> None:
+        """Spin until ``done()`` or fail after ``timeout`` seconds, saying ``what`` waited."""
         deadline = time.monotonic() + timeout
         while not done():
             if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+                raise AssertionError(f'timed out after {timeout} s waiting for '
+                                     f'{what() if callable(what) else what}')
             self.executor.spin_once(timeout_sec=0.05)
 
     def spin_for(self, seconds: float) -> None:

@@ -10,10 +10,11 @@ import subprocess
 import sys
 
 from geometry_msgs.msg import WrenchStamped
+from hyperarm_control.records.analyze import analyze_bag, report_lines
 from hyperarm_control.records.bag_reader import BagReadError, file_records, MAGIC, read_bag
 from hyperarm_control.records.bag_writer import (BagWriter, message_definition, qos_yaml,
                                                  recover_bag)
-from hyperarm_sim.params import read_params_file, resolve_preset
+from hyperarm_sim.config.params import read_params_file, resolve_preset
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import (AttachmentIndex, ChunkIndex, Message, MessageIndex, MetadataIndex,
@@ -391,4 +392,91 @@ def test_a_cut_bag_is_analysed_with_a_warning(tmp_path):
     report = json.loads(proc.stdout)
     assert report['truncated'] and report['states'] == 600
     assert report['lost_commands'] == 0 and report['answered_states'] == 600
-    assert report['latency_p50_ms'] == pytest.approx(0.3)
+    assert report['answer_latency_p50_ms'] == pytest.approx(0.3)
+    assert report['latency_p50_ms'] == report['answer_latency_p50_ms']  # the older key
+
+
+def repeated_run(directory: Path, ticks: int = 100, flush_at: int | None = None,
+                 close: bool = True) -> BagWriter:
+    """
+    Write a run whose state 50 is sent twice more, byte for byte, as a lockstep re-send is.
+
+    State 10 comes again after state 11 too (not a repeat: another message came between),
+    and a String note repeats itself (no stamp: a repeat of it is a message of its own).
+    """
+    bag = BagWriter(directory)
+    bag.add_topic('/hyperarm/state', 'sensor_msgs/msg/JointState', QOS, drop_repeats=True)
+    bag.add_topic('/hyperarm/tendon_moment_cmd', 'geometry_msgs/msg/WrenchStamped', QOS,
+                  drop_repeats=True)
+    bag.add_topic('/notes', 'std_msgs/msg/String', QOS)
+    bag.add_parameters('/hyperarm_sim', run_values())
+    note = serialize_message(String(data='same'))
+    sequence = 0
+    for k in range(ticks):
+        now = T0 + k * 1_000_000
+        copies = 3 if k == 50 else 1
+        for copy in range(copies):  # a re-send 0.1 s later goes out before the answer
+            sequence += 1
+            assert bag.write('/hyperarm/state', state(k), now + copy, now + copy,
+                             sequence) is (copy == 0)
+        bag.write('/hyperarm/tendon_moment_cmd', command(k), now + 300_000, now + 300_000, k + 1)
+        if k == 11:
+            sequence += 1
+            assert bag.write('/hyperarm/state', state(10), now + 1, now + 1, sequence)
+        if k % 10 == 0:
+            bag.write('/notes', note, now + 2, now + 2)
+        if flush_at is not None and k + 1 == flush_at:
+            bag.flush()
+    if close:
+        bag.close()
+    return bag
+
+
+def test_a_message_sent_again_is_kept_once_and_counted_where_every_reader_sees_it(tmp_path):
+    bag = repeated_run(tmp_path / 'run')
+    assert bag.repeats == {'/hyperarm/state': 2, '/hyperarm/tendon_moment_cmd': 0}
+    custom = {'dropped_repeats': '2', 'dropped_repeats:/hyperarm/state': '2',
+              'dropped_repeats:/hyperarm/tendon_moment_cmd': '0'}
+    meta = yaml.safe_load((tmp_path / 'run' / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['custom_data'] == custom
+    with AnyReader([tmp_path / 'run']) as reader:  # rosbags: counts and custom_data
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert reader.readers[0].storage.metadata.custom == custom  # its metadata.yaml parse
+        stamps = [m.header.stamp.nanosec for m in
+                  (reader.deserialize(raw, con.msgtype) for con, _, raw in
+                   reader.messages([c for c in reader.connections
+                                    if c.topic == '/hyperarm/state']))]
+    assert counts == {'/hyperarm/state': 101, '/hyperarm/tendon_moment_cmd': 100, '/notes': 10}
+    assert stamps.count(50_000_000) == 1 and stamps.count(10_000_000) == 2
+    with mcap_file(tmp_path / 'run').open('rb') as stream:  # mcap: the rosbag2 record too
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        rosbag2 = next(m for m in reader.iter_metadata() if m.name == 'rosbag2')
+    assert summary.statistics.message_count == 211
+    assert yaml.safe_load(rosbag2.metadata['serialized_metadata'])['custom_data'] == custom
+    ours = read_bag(tmp_path / 'run')
+    assert ours.custom_data == custom and len(ours.series['/hyperarm/state']) == 101
+    # Each state counts once: the two dropped copies, and the copy of state 10 in the bag.
+    metrics, _ = analyze_bag(tmp_path / 'run')
+    assert metrics['states'] == 100 and metrics['resent_states'] == 3
+    assert metrics['answered_states'] == 100 and metrics['lost_commands'] == 0
+    assert '100 states over 0.099 s (3 re-sent copies counted once)' in report_lines(metrics)[0]
+
+
+def test_dropping_repeats_stops_for_a_topic_and_a_recovered_bag_keeps_the_counts(tmp_path):
+    bag = BagWriter(tmp_path / 'two')
+    bag.add_topic('/hyperarm/state', 'sensor_msgs/msg/JointState', QOS, drop_repeats=True)
+    assert bag.write('/hyperarm/state', state(1), T0)
+    assert not bag.write('/hyperarm/state', state(1), T0 + 1)
+    bag.stop_dropping_repeats('/hyperarm/state')  # a second writer: equal bytes, two messages
+    assert bag.write('/hyperarm/state', state(1), T0 + 2)
+    bag.close()
+    assert rosbags_count(tmp_path / 'two') == 2 and bag.repeats == {'/hyperarm/state': 1}
+    live = repeated_run(tmp_path / 'run', flush_at=80, close=False)
+    cut = tmp_path / 'cut'
+    shutil.copytree(tmp_path / 'run', cut)  # killed after the flush at state 79
+    live.close()
+    assert recover_bag(cut).error
+    meta = yaml.safe_load((cut / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['custom_data']['dropped_repeats:/hyperarm/state'] == '2'
+    assert read_bag(cut).custom_data == meta['custom_data']

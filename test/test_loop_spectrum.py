@@ -9,13 +9,13 @@ from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import closed_loop_spectrum
 from hyperarm_control.study import loop_spectrum
-from hyperarm_control.study.loop_spectrum import (abscissa_grid, closed_loop_abscissa,
-                                                  law_for, ModalLoop, PDStructure, SplitLoop)
+from hyperarm_control.study.loop_spectrum import (abscissa_grid, closed_loop_abscissa, law_for,
+                                                  ModalLoop, PDStructure, SplitLoop)
+from hyperarm_sim.config.settings import DesiredShape, PDGains
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
-from hyperarm_sim.settings import DesiredShape, PDGains
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment

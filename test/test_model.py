@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 WAVE = ArmParams(length=2.0, inertia_density=0.8, bending_stiffness=1.3, damping=0.0,
-                 elastic=0.0)
+                 elastic=0.0, rho_g=0.0, gravity_model='none')
 """Undamped, no elastic term, no gravity: q_tt = (EI / I_rho) q_ss, a pure wave equation."""
 
 
@@ -80,7 +80,7 @@ def test_space_time_error_against_the_pde_is_second_order_at_fixed_cfl():
 
 
 RESTORING = ArmParams(length=1.0, inertia_density=1.0, bending_stiffness=1.5, damping=2.0,
-                      elastic=-3.0)
+                      elastic=-3.0, rho_g=0.0, gravity_model='none')
 """c < 0 restores, so a constant tip moment has one stable stationary shape."""
 
 
@@ -119,7 +119,7 @@ def modified_energy(model: ArmModel, dt: float, q: np.ndarray, v: np.ndarray) ->
 @pytest.mark.parametrize('damping', [0.0, 0.3, 5.0])
 def test_discrete_energy_never_increases(damping):
     arm = ArmParams(length=1.0, inertia_density=1.0, bending_stiffness=1.5, damping=damping,
-                    elastic=0.0)
+                    elastic=0.0, rho_g=0.0, gravity_model='none')
     model = ArmModel.build(arm, 51)
     dt = 0.9 * model.cfl_limit
     rng = np.random.default_rng(7)
@@ -137,7 +137,8 @@ def test_discrete_energy_never_increases(damping):
 
 def test_energy_grows_without_the_modified_term_check_being_vacuous():
     """Above the CFL limit the same energy does grow: the test above can fail."""
-    model = ArmModel.build(ArmParams(damping=0.0, elastic=0.0), 21)
+    model = ArmModel.build(ArmParams(damping=0.0, elastic=0.0, rho_g=0.0, gravity_model='none'),
+                           21)
     stepper = VerletStepper(model, 0.5 * model.cfl_limit)
     stepper.dt = 1.05 * model.cfl_limit  # bypass the guard on purpose
     state = ArmState(np.random.default_rng(1).normal(size=21), np.zeros(21))
@@ -187,7 +188,8 @@ def test_gravity_jacobian_and_bound():
 
 
 def test_blow_up_stops_before_non_finite_values():
-    model = ArmModel.build(ArmParams(damping=-50.0, elastic=40.0), 21)
+    model = ArmModel.build(ArmParams(damping=-50.0, elastic=40.0, rho_g=0.0,
+                                     gravity_model='none'), 21)
     state = ArmState(np.full(21, 0.1), np.zeros(21))
     step = VerletStepper(model, 1e-3).advance(state, 1_000_000)
     assert step.diverged and step.ticks < 1_000_000

@@ -10,16 +10,16 @@ from hyperarm_control.law import controller_report
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify, error_dynamics, live_gain_conditions
-from hyperarm_sim import params
-from hyperarm_sim.config import param, parameters, Settings, spec_of
+from hyperarm_sim.config import params
+from hyperarm_sim.config.params import (coerce, defaults, FIELDS, params_text, read_params_file,
+                                        SCHEMA, SOURCES)
+from hyperarm_sim.config.params_doc import COMMAND, render
+from hyperarm_sim.config.settings import (CosineShape, DesiredShape, GridSettings, InitialShape,
+                                          NodeSettings, PDGains, SimSettings)
+from hyperarm_sim.config.typed import param, parameters, Settings, spec_of
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.loop.sim_loop import LoopSettings
-from hyperarm_sim.params import (coerce, defaults, FIELDS, params_text, read_params_file,
-                                 SCHEMA, SOURCES)
-from hyperarm_sim.params_doc import COMMAND, render
 from hyperarm_sim.physics.arm import ArmParams
-from hyperarm_sim.settings import (CosineShape, DesiredShape, GridSettings, InitialShape,
-                                   NodeSettings, PDGains, SimSettings)
 import numpy as np
 import pytest
 
@@ -110,6 +110,15 @@ def test_the_defaults_build_each_dataclass_at_its_own_defaults():
     assert LoopSettings.from_values(values) == LoopSettings(period_ns=1_000_000,
                                                             backbone_every=50)
     assert SimSettings().initial == InitialShape()
+
+
+def test_the_defaults_are_the_default_preset_and_certified_stable():
+    """A node started without a params file runs the arm of `make demo`, not Section 4."""
+    preset = read_params_file(params.resolve_preset(params.DEFAULT_PRESET))
+    assert {name: value for name, value in defaults().items() if name in preset} == preset
+    bare = Preset.defaults()
+    certificate = certify(bare.model, bare.law)
+    assert certificate.stable and certificate.spectrum.abscissa < -0.2
 
 
 def test_the_safe_moment_defaults_to_the_feed_forward_the_presets_hold():

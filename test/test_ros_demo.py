@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """``hyperarm demo`` end to end: its JSON summary, and Ctrl-C leaving no process behind."""
 
+from concurrent.futures import ThreadPoolExecutor
+
 import json
 from pathlib import Path
 import shutil
@@ -13,14 +15,36 @@ import time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, MOMENT_TOPIC, read_bag,
                                                  STATE_TOPIC)
+from hyperarm_control.ros.demo import LIVE_ONLY, Observed, summarise
 import numpy as np
 import pytest
 from ros_harness import new_domain, ros_env
 
 pytestmark = pytest.mark.ros
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
-SUMMARY_KEYS = {'final_e', 'settling_time_s', 'latency_p50_ms', 'latency_p99_ms',
-                'lost_commands', 'bag'}
+SUMMARY_KEYS = {'final_e', 'settling_time_s', 'loop_latency_p50_ms', 'loop_latency_p99_ms',
+                'answer_latency_p50_ms', 'answer_latency_p99_ms', 'lost_commands', 'bag',
+                'latency_p50_ms', 'latency_p99_ms', 'gravity_ratio', 'gravity_ratio_max'}
+SAME_DIGITS = ('states', 'duration_s', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae',
+               'decay_rate', 'gravity_ratio', 'lost_commands', 'answered_states')
+"""What two lockstep runs of the demo, and ``hyperarm analyze`` of either bag, agree on exactly."""
+
+
+def demo(out: Path, *args: str) -> dict:
+    """Run ``hyperarm demo ARGS --json --out OUT`` on a domain of its own; return its summary."""
+    proc = subprocess.run([EXE, 'demo', *args, '--json', '--out', str(out)],
+                          env=ros_env(new_domain()), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope='module')
+def two_runs(tmp_path_factory) -> list[tuple[Path, dict]]:
+    """Two default demo runs (lockstep, gravity, recorded) of 2 s, side by side."""
+    outs = [tmp_path_factory.mktemp(f'demo{i}') for i in (1, 2)]
+    with ThreadPoolExecutor(2) as pool:
+        summaries = list(pool.map(lambda out: demo(out, '--duration', '2'), outs))
+    return list(zip(outs, summaries))
 
 
 def children_of(run_dir: Path) -> list[str]:
@@ -33,13 +57,10 @@ def children_of(run_dir: Path) -> list[str]:
     return found.stdout.split()
 
 
-def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_state(tmp_path):
-    proc = subprocess.run([EXE, 'demo', '--duration', '2', '--json', '--out',
-                           str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
-                          text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout)
+def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_state(two_runs):
+    tmp_path, summary = two_runs[0]
     assert SUMMARY_KEYS <= summary.keys() and summary['bag'] == str(tmp_path)
+    assert summary['source'] == 'bag' and summary['states'] == 2001
     assert (tmp_path / 'metadata.yaml').is_file()
     assert summary['lost_commands'] == 0 and summary['answered_commands'] == 2001
     assert summary['duration_s'] == pytest.approx(2.0) and summary['mode'] == 'lockstep'
@@ -54,6 +75,40 @@ def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_st
     for topic in (STATE_TOPIC, COMMAND_TOPIC, MOMENT_TOPIC):  # all from the first state
         assert bag.stamped(topic).stamp_ns[0] == 0, topic
     assert len(bag.stamped(STATE_TOPIC)) == len(bag.stamped(COMMAND_TOPIC)) == 2001
+
+
+def test_lockstep_reruns_print_the_same_digits_as_analyze_of_their_bag(two_runs):
+    """Final e, settling time and gravity ratio come from every recorded state, not live."""
+    (first_bag, first), (_, second) = two_runs
+    for key in SAME_DIGITS:
+        assert first[key] == second[key], key
+    proc = subprocess.run([EXE, 'analyze', str(first_bag), '--json'], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    analysed = json.loads(proc.stdout)
+    for key in (*SAME_DIGITS, 'answer_latency_p50_ms', 'answer_latency_p99_ms', 'eta'):
+        assert first[key] == analysed[key], key
+    assert first['gravity_ratio_max'] == first['gravity_ratio']  # the older key
+    assert first['answered_commands'] == first['answered_states']
+    # The two latencies: the simulator's round trip, and the bag's state-to-answer span.
+    assert first['latency_p50_ms'] == first['loop_latency_p50_ms']  # the older keys
+    assert first['loop_latency_p50_ms'] > 0 and first['answer_latency_p50_ms'] > 0
+    assert first['resent_states'] == first['lockstep_retries']
+    report = subprocess.run([EXE, 'analyze', str(first_bag)], capture_output=True, text=True,
+                            timeout=120).stdout
+    assert 'answer latency (state sent to answer sent) p50' in report
+    assert 'loop latency' not in report
+
+
+def test_without_a_recorder_the_summary_says_where_it_comes_from():
+    seen = Observed(t=[0.0, 0.01, 0.02], e=[-0.6, -0.3, -0.1], tau=[0.0] * 3,
+                    sim_diagnostics={'latency_p50_ms': '0.3', 'latency_p99_ms': '1.2',
+                                     'answered_commands': '21', 'sim_time_s': '0.02'})
+    summary = summarise(seen, lockstep=True)
+    assert summary['source'] == 'live' and summary['final_e'] == -0.1
+    assert summary['loop_latency_p50_ms'] == summary['latency_p50_ms'] == 0.3
+    assert summary['answer_latency_p50_ms'] is None and summary['bag'] is None
+    assert 'vary between reruns' in LIVE_ONLY and 'no answer latency' in LIVE_ONLY
 
 
 def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):

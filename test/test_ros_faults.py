@@ -1,6 +1,6 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""Faults over real DDS: a node killed mid-run, and a second controller on the command topic."""
+"""Faults over real DDS: a stalled or killed node, and a second controller on the command topic."""
 
 import signal
 import time
@@ -8,15 +8,16 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import certify
 from hyperarm_sim.interface import LOOP_QOS
 import numpy as np
 import pytest
-from ros_harness import diagnostic_values, new_domain, node_process, probe, ROOT
-from sensor_msgs.msg import JointState
+from ros_harness import diagnostic_values, new_domain, node_process, output, probe, ROOT
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.ros
 STABLE = ROOT / 'params' / 'stable.yaml'
+GRAVITY = ROOT / 'params' / 'gravity.yaml'
 SIM, CONTROLLER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.controller_node'
 SIM_LOOP, CONTROL_LOOP = 'hyperarm_sim: loop', 'hyperarm_controller: control loop'
 
@@ -35,40 +36,88 @@ def kill(proc) -> None:
     proc.wait(10)
 
 
-def test_a_killed_controller_leaves_the_safe_moment_and_a_new_one_takes_over():
+@pytest.fixture(scope='module')
+def gravity() -> Preset:
+    """Load the default preset, whose arm is unstable in open loop."""
+    return Preset.load('gravity')
+
+
+def at_rest(tracking: list, preset: Preset, diags: list) -> bool:
+    """Whether the latest e is within 0.005 of the certified rest e (e(0) is -0.617)."""
+    rest = certify(preset.model, preset.law).equilibrium.closed_loop_final_e
+    return bool(tracking) and abs(tracking[-1].data[2] - rest) < 0.005 \
+        and latest(diags, SIM_LOOP) is not None
+
+
+def test_with_hold_a_short_stall_recovers_and_a_long_one_is_reported_as_a_lost_arm(gravity):
+    """SIGSTOP for 0.5 s, within the recovery window; then a kill, and a restart 3 s later."""
     domain = new_domain()
-    preset = Preset.load('stable')
-    safe = float(np.clip(preset.values['safe_moment'], -preset.values['tau_limit'],
-                         preset.values['tau_limit']))
-    with node_process(domain, SIM, STABLE, diagnostics_period=0.1) as sim, probe(domain) as p:
+    window = gravity.values['recovery_window']
+    assert 0.5 < window < 3.0
+    safe = float(np.clip(gravity.values['safe_moment'], -gravity.values['tau_limit'],
+                         gravity.values['tau_limit']))
+    with node_process(domain, SIM, GRAVITY, diagnostics_period=0.1) as sim, \
+            probe(domain) as p:
         moments = p.record(WrenchStamped, '/hyperarm/tendon_moment', LOOP_QOS)
-        states = p.record(JointState, '/hyperarm/state', LOOP_QOS)
         tracking = p.record(Float64MultiArray, '/hyperarm/tracking')
         diags = p.record(DiagnosticArray, '/diagnostics')
-        with node_process(domain, CONTROLLER, STABLE) as controller:
-            p.spin_until(lambda: len(tracking) > 20, 60, 'the loop to close')
-            p.spin_until(lambda: latest(diags, SIM_LOOP) and
-                         latest(diags, SIM_LOOP)[2]['watchdog_active'] == 'false', 10,
-                         'fresh commands')
+        with node_process(domain, CONTROLLER, GRAVITY) as controller:
+            p.spin_until(lambda: at_rest(tracking, gravity, diags), 90, 'the loop at rest')
+            events = int(latest(diags, SIM_LOOP)[2]['watchdog_events'])
+            controller.send_signal(signal.SIGSTOP)  # a stall: GC, a busy CPU, a debugger
+            p.spin_for(0.5)
+            controller.send_signal(signal.SIGCONT)
+            p.spin_until(lambda: int(latest(diags, SIM_LOOP)[2]['watchdog_events']) > events,
+                         10, lambda: f'the stall seen by the watchdog ({latest(diags, SIM_LOOP)})')
+            tracked = len(tracking)
+            p.spin_until(lambda: len(tracking) > tracked + 50
+                         and at_rest(tracking, gravity, diags),
+                         60, 'the loop at rest again')
+            level, _, values = latest(diags, SIM_LOOP)
+            assert level == DiagnosticStatus.OK and values['recovery_window_exceeded'] == '0'
+            assert values['diverged'] == 'false'
+
             kill(controller)
             killed_at = time.monotonic()
             p.spin_until(lambda: moments and moments[-1].wrench.torque.z == safe, 10,
-                         'the safe moment')
-            held_after = time.monotonic() - killed_at
-            p.spin_until(lambda: latest(diags, SIM_LOOP)[0] == DiagnosticStatus.WARN, 10,
-                         'the watchdog warning')
+                         'the safe moment')  # its timing is test_sim_loop's, on a fake clock
+            p.spin_until(lambda: latest(diags, SIM_LOOP)[0] == DiagnosticStatus.ERROR, 10,
+                         'the lost arm reported')
             level, message, values = latest(diags, SIM_LOOP)
-            assert 'watchdog' in message and values['watchdog_active'] == 'true'
-        # the controller's own timeout is 0.1 s; the probe adds its spin and DDS latency
-        assert held_after < 0.1 + 0.5
-        count = len(states)
-        p.spin_for(0.5)
-        assert len(states) > count and all(np.isfinite(s.position).all() for s in states)
+            assert f'past the {window:g} s recovery window' in message
+            assert values['recovery_window_exceeded'] == '1'
+            p.spin_for(max(0.0, 3.0 - (time.monotonic() - killed_at)))
+        with node_process(domain, CONTROLLER, GRAVITY):  # too late: the arm runs away
+            p.spin_until(lambda: latest(diags, SIM_LOOP)[2]['diverged'] == 'true', 60,
+                         'the divergence')
+        assert sim.poll() is None
+        assert "past the arm's recovery window" in output(sim)
+
+
+def test_with_pause_a_controller_restarted_after_3_s_takes_the_arm_back(gravity):
+    domain = new_domain()
+    with node_process(domain, SIM, GRAVITY, diagnostics_period=0.1,
+                      stale_commands='pause') as sim, probe(domain) as p:
+        tracking = p.record(Float64MultiArray, '/hyperarm/tracking')
+        diags = p.record(DiagnosticArray, '/diagnostics')
+        with node_process(domain, CONTROLLER, GRAVITY) as controller:
+            p.spin_until(lambda: at_rest(tracking, gravity, diags), 90, 'the loop at rest')
+            kill(controller)
+        p.spin_until(lambda: latest(diags, SIM_LOOP)[2]['paused'] == 'true', 10, 'the pause')
+        paused_at = latest(diags, SIM_LOOP)[2]['sim_time_s']
+        p.spin_for(3.0)
+        level, message, values = latest(diags, SIM_LOOP)
+        assert level == DiagnosticStatus.WARN and message.startswith('paused at')
+        assert values['sim_time_s'] == paused_at  # time stood still
         tracked = len(tracking)
-        with node_process(domain, CONTROLLER, STABLE):  # a new controller, same simulator
-            p.spin_until(lambda: len(tracking) > tracked + 20, 60, 'tracking to resume')
-            p.spin_until(lambda: latest(diags, SIM_LOOP)[2]['watchdog_active'] == 'false', 10,
-                         'fresh commands again')
+        with node_process(domain, CONTROLLER, GRAVITY):  # a new controller, same simulator
+            p.spin_until(lambda: len(tracking) > tracked + 50
+                         and at_rest(tracking, gravity, diags),
+                         60, 'the loop at rest again')
+            values = latest(diags, SIM_LOOP)[2]  # WARN: the killed one's writer lingers
+            assert values['paused'] == 'false' and values['diverged'] == 'false'
+            assert values['recovery_window_exceeded'] == '0'
+            assert float(values['sim_time_s']) > float(paused_at)
         assert sim.poll() is None
 
 

@@ -61,11 +61,14 @@ def test_launch_names_are_unique_and_each_node_offers_its_topics():
         p.spin_for(1.0)
         names = graph_nodes(p)
         assert len(names) == len(set(names)), names  # `ros2 node list` warns on a repeat
-        assert {'/arm_sim', '/_arm_sim_loop', '/arm_pd', '/_arm_pd_loop'} <= set(names)
-        assert '/hyperarm_sim' not in names and '/hyperarm_controller' not in names
-        # the hot subscriptions sit on the hidden companion, named after the owner
-        assert '/hyperarm/tendon_moment_cmd' in subscribed(p, '_arm_sim_loop', '/')
-        assert '/hyperarm/state' in subscribed(p, '_arm_pd_loop', '/')
+        assert set(names) == {'/arm_sim', '/arm_pd', '/probe'}  # no hidden helper node
+        # each node subscribes to what its logic reads, as `ros2 node info` and rqt_graph show
+        assert subscribed(p, 'arm_sim', '/') - ROS_INTERNAL == {'/hyperarm/tendon_moment_cmd'}
+        assert subscribed(p, 'arm_pd', '/') - ROS_INTERNAL == {'/hyperarm/state'}
+        for topic, writer, reader in (('/hyperarm/state', 'arm_sim', 'arm_pd'),
+                                      ('/hyperarm/tendon_moment_cmd', 'arm_pd', 'arm_sim')):
+            assert [i.node_name for i in p.node.get_publishers_info_by_topic(topic)] == [writer]
+            assert reader in [i.node_name for i in p.node.get_subscriptions_info_by_topic(topic)]
 
 
 def test_a_namespace_moves_every_topic_and_service_and_a_remap_moves_one():

@@ -5,9 +5,10 @@
 import time
 
 from hyperarm_sim.ros import rcl_wait
-from hyperarm_sim.ros.loop_thread import chosen_way, loop_node_name, LoopThread, WAIT_ENV, WAYS
+from hyperarm_sim.ros.loop_thread import chosen_way, LoopThread, WAIT_ENV, WAYS
 import pytest
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import new_domain, probe
 from std_msgs.msg import String
@@ -27,8 +28,11 @@ def test_raw_messages_deadlines_and_a_subscription_added_while_running(way):
         loop.start(lambda: start + (len(deadlines) + 1) * period,
                    lambda: deadlines.append(time.monotonic_ns()))
         try:
-            assert loop.node.get_name() == loop_node_name(p.node.get_name())
             assert loop.way == way
+            # the subscriptions are the owner's own: `ros2 node info` lists them under it
+            subscribed = {topic for topic, _ in p.node.get_subscriber_names_and_types_by_node(
+                p.node.get_name(), p.node.get_namespace())}
+            assert '/loop_test/a' in subscribed
             pub_a = p.node.create_publisher(String, '/loop_test/a', QOS)
             p.spin_until(lambda: pub_a.get_subscription_count() == 1, 30, 'the loop reader')
             pub_a.publish(String(data='one'))
@@ -59,12 +63,14 @@ def test_a_failing_handler_ends_the_loop_and_shuts_the_context_down(way):
         loop.subscribe(String, '/loop_test/c', QOS, broken)
         loop.start()
         pub = p.node.create_publisher(String, '/loop_test/c', QOS)
-        deadline = time.monotonic() + 30
-        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        p.spin_until(lambda: pub.get_subscription_count() >= 1, 30, 'the loop reader')
         pub.publish(String(data='boom'))
-        while p.context.ok() and time.monotonic() < deadline:
-            time.sleep(0.01)
+        deadline = time.monotonic() + 30
+        try:
+            while p.context.ok() and time.monotonic() < deadline:
+                p.executor.spin_once(timeout_sec=0.01)  # the executor way takes it here
+        except ExternalShutdownException:
+            pass  # the loop shut the context down under the spin, as run_node expects
         assert isinstance(loop.failure, RuntimeError)
         assert not p.context.ok()  # so the node's executor ends and run_node exits with 1
         loop.stop()

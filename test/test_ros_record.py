@@ -3,8 +3,9 @@
 """
 Recording over DDS, end to end.
 
-A live run into a bag, read back by our reader and by rosbags; analysis against the offline
-run; playback into the analysis node; kill -9 and SIGTERM of the recorder.
+A live run into a bag, with both cores busy, read back by our reader, by rosbags and by mcap;
+analysis against the offline run; playback into the analysis node; a state re-sent in
+lockstep, recorded once; kill -9 and SIGTERM of the recorder.
 """
 
 from contextlib import contextmanager
@@ -18,23 +19,26 @@ import sys
 import time
 from typing import Iterator
 
+from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records.bag_reader import read_bag
 from hyperarm_control.records.run_analysis import fitted_decay_rate
-from hyperarm_sim.interface import RECORDER_NODE
-from hyperarm_sim.ros.loop_thread import loop_node_name
+from hyperarm_sim.interface import LOOP_QOS, RECORDER_NODE
 from mcap.reader import make_reader
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_harness import new_domain, node_process, output, probe, ROOT, ros_env, stop
+from ros_harness import (diagnostic_values, new_domain, node_process, output, probe, ROOT,
+                         ros_env, stop)
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+import yaml
 
 pytestmark = pytest.mark.ros
 EXE = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
@@ -50,16 +54,86 @@ PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'i
                  'answered_states', 'watchdog_events', 'gravity_ratio')
 
 
+@contextmanager
+def both_cores_busy() -> Iterator[None]:
+    """Two CPU-bound processes for the two cores of the test host, ended on the way out."""
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+    try:
+        yield
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+
+
 @pytest.fixture(scope='module')
 def lockstep_bag(tmp_path_factory) -> Path:
-    """Record a lockstep run of the demo's default preset (gravity on) with ``hyperarm demo``."""
+    """
+    Record a lockstep run of the demo's default preset (gravity on) with ``hyperarm demo``.
+
+    Once the loop runs, both cores are kept busy, so the recorder lags the loop and the
+    simulator re-sends states answered late: the bag must still hold every state once. (Busy
+    from the start, the three processes took three times as long to start.)
+    """
     run = tmp_path_factory.mktemp('lockstep')
-    proc = subprocess.run([EXE, 'demo', '--lockstep', '--duration', str(DURATION), '--json',
-                           '--out', str(run)], env=ros_env(new_domain()), capture_output=True,
-                          text=True, timeout=400)
-    assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)['bag'] == str(run)
+    with subprocess.Popen([EXE, 'demo', '--lockstep', '--duration', str(DURATION), '--json',
+                           '--out', str(run)], env=ros_env(new_domain()),
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            deadline = time.monotonic() + 120
+            while proc.poll() is None and time.monotonic() < deadline and not started(run):
+                time.sleep(0.1)
+            with both_cores_busy():
+                out, err = proc.communicate(timeout=600)
+        finally:
+            if proc.poll() is None:
+                proc.terminate()  # the demo stops its nodes on SIGTERM
+                proc.wait(60)
+    assert proc.returncode == 0, err
+    assert json.loads(out)['bag'] == str(run)
     return run
+
+
+def started(run: Path) -> bool:
+    """Whether the demo's simulator has started: it logged its settings, or states are in."""
+    sim_log = run / 'sim.log'
+    return (sim_log.is_file() and 'lockstep' in sim_log.read_text()) or \
+        read_bag_counts(run).get('/hyperarm/state', 0) > 0
+
+
+def read_bag_counts(bag: Path) -> dict[str, int]:
+    """Return the message count per topic in a bag's metadata.yaml (rewritten at flushes)."""
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return {}
+    return {t['topic_metadata']['name']: t['message_count']
+            for t in info['topics_with_message_count']}
+
+
+def recorder_record(bag: Path) -> dict[str, str]:
+    """Return the ``hyperarm/recorder`` metadata record of a bag, read with mcap's reader."""
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        return next(m.metadata for m in make_reader(stream).iter_metadata()
+                    if m.name == 'hyperarm/recorder')
+
+
+def assert_every_state_once(bag: Path, ticks: int) -> None:
+    """Each of ``ticks`` lockstep states once, stamps k control periods, by rosbags and mcap."""
+    with AnyReader([bag]) as reader:
+        state = [c for c in reader.connections if c.topic == '/hyperarm/state']
+        stamps = [(m := reader.deserialize(raw, con.msgtype)).header.stamp.sec * 10**9
+                  + m.header.stamp.nanosec for con, _, raw in reader.messages(state)]
+    assert stamps == [k * 1_000_000 for k in range(ticks)]  # 1 ms control period
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        reader = make_reader(stream)
+        counts = reader.get_summary().statistics.channel_message_counts
+        channels = reader.get_summary().channels
+    per_topic = {channels[i].topic: n for i, n in counts.items()}
+    assert per_topic['/hyperarm/state'] == per_topic['/hyperarm/tendon_moment'] == ticks
+    record = recorder_record(bag)
+    assert record['count:/hyperarm/state'] == str(ticks)
+    assert record.get('gaps:/hyperarm/state', '0') == '0'
 
 
 @pytest.fixture(scope='module')
@@ -81,6 +155,7 @@ def test_a_recorded_run_reads_back_the_same_with_rosbags(lockstep_bag):
                   reader.messages(state)]
     ticks = round(DURATION * 1000) + 1
     assert counts['/hyperarm/state'] == ticks == counts['/hyperarm/tendon_moment']
+    assert_every_state_once(lockstep_bag, ticks)  # with both cores busy
     assert counts == {t: info.count for t, info in ours.topics.items()}
     assert types == {t: info.msg_type for t, info in ours.topics.items()}
     assert {'/hyperarm/state', '/hyperarm/tendon_moment', '/hyperarm/tendon_moment_cmd',
@@ -122,7 +197,7 @@ def test_analyze_of_a_lockstep_bag_equals_the_offline_run(analysed):
                                             rel=1e-9)
     assert analysed['lost_commands'] == 0 and analysed['watchdog_events'] == 0
     assert analysed['answered_states'] == analysed['states']
-    assert 0 < analysed['latency_p50_ms'] < analysed['latency_p99_ms']
+    assert 0 < analysed['answer_latency_p50_ms'] < analysed['answer_latency_p99_ms']
     assert 0.1 * analysed['eta'] < analysed['gravity_ratio'] < analysed['eta']
 
 
@@ -176,6 +251,71 @@ def test_playback_into_the_analysis_node_gives_the_numbers_of_analyze(lockstep_b
     assert json.loads(report.read_text())['states'] == analysed['states']  # at shutdown
 
 
+def recorder_follows(p, topic: str) -> bool:
+    """Whether the recorder has subscribed to ``topic``."""
+    return any(i.node_name == RECORDER_NODE for i in p.node.get_subscriptions_info_by_topic(topic))
+
+
+def sim_loop_values(diags: list) -> dict[str, str]:
+    """Return the simulator's newest loop status values among recorded DiagnosticArrays."""
+    return next(v for m in reversed(diags) if (v := diagnostic_values(m, 'hyperarm_sim: loop')))
+
+
+def test_a_state_sent_again_is_recorded_once_and_the_repeats_are_counted(tmp_path):
+    """
+    The controller stopped (SIGSTOP) for 0.6 s: the simulator re-sends the awaited state.
+
+    Every command_timeout (0.1 s) it sends the same state, /clock and moment again, byte for
+    byte, over DDS. The bag keeps one copy and counts the others, where each reader sees it.
+    """
+    domain = new_domain()
+    bag = tmp_path / 'resent'
+    duration = 2.0
+    with node_process(domain, RECORDER, STABLE, output=str(bag)) as recorder, \
+            probe(domain) as p:
+        p.spin_until(lambda: RECORDER_NODE in p.node.get_node_names(), 120, 'recorder')
+        states = p.record(JointState, '/hyperarm/state', LOOP_QOS)
+        diags = p.record(DiagnosticArray, '/diagnostics')
+        with node_process(domain, CONTROLLER, STABLE) as controller:
+            p.spin_until(lambda: recorder_follows(p, '/hyperarm/tendon_moment_cmd'), 120,
+                         'the recorder to follow the controller')
+            # It starts once the controller, the recorder and this probe read its state.
+            with node_process(domain, SIM, STABLE, lockstep=True, stop_after=duration,
+                              wait_for_subscribers=3, wait_for_all_readers=True,
+                              diagnostics_period=0.1):
+                p.spin_until(lambda: states and (states[-1].header.stamp.sec, states[-1].header
+                                                 .stamp.nanosec) >= (0, 300_000_000), 120,
+                             't = 0.3 s')
+                controller.send_signal(signal.SIGSTOP)
+                try:
+                    p.spin_for(0.6)
+                finally:
+                    controller.send_signal(signal.SIGCONT)
+                p.spin_until(lambda: any(s.message.startswith('finished') for m in diags
+                                         for s in m.status if s.name == 'hyperarm_sim: loop'),
+                             120, 'the end of the run')
+                retries = int(sim_loop_values(diags)['lockstep_retries'])
+                p.spin_for(0.3)
+        stop(recorder)
+        log = output(recorder)
+    assert retries >= 3, retries
+    ticks = round(duration * 1000) + 1
+    assert_every_state_once(bag, ticks)
+    record = recorder_record(bag)
+    custom = yaml.safe_load((bag / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['custom_data']
+    for topic in ('/hyperarm/state', '/hyperarm/tendon_moment'):
+        assert record[f'dropped_repeats:{topic}'] == custom[f'dropped_repeats:{topic}'] == \
+            str(retries), topic
+    assert f'/hyperarm/state {retries}' in log and 'repeats kept once' in log
+    proc = subprocess.run([EXE, 'analyze', str(bag), '--json'], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    analysed = json.loads(proc.stdout)
+    assert analysed['states'] == analysed['answered_states'] == ticks
+    assert analysed['resent_states'] == retries and analysed['lost_commands'] == 0
+
+
 def wait_for_messages(bag: Path, at_least: int, timeout: float = 120) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -207,7 +347,7 @@ def test_kill_9_of_the_recorder_loses_at_most_a_second_and_recovers(tmp_path):
         recorder.wait(10)
     prefix = read_bag(bag)
     states = prefix.series['/hyperarm/state']
-    assert prefix.truncated and len(states) > 3000
+    assert prefix.truncated and len(states) > 1000  # 4000 messages held: state and moment
     lost_s = (killed_ns - states.log_ns[-1]) * 1e-9
     assert 0.0 < lost_s < 1.5, lost_s  # flush_period 1 s, and some slack for a loaded host
     assert np.all(np.diff(states.stamp_ns) > 0)  # a clean, ordered prefix
@@ -243,7 +383,7 @@ def test_a_live_k1_change_is_found_marked_and_compared(lockstep_bag, tmp_path):
             probe(domain) as p:
         p.spin_until(lambda: 'hyperarm_recorder' in p.node.get_node_names(), 120, 'recorder')
         with node_process(domain, CONTROLLER, STABLE):
-            p.spin_until(lambda: any(i.node_name == loop_node_name(RECORDER_NODE) for i in
+            p.spin_until(lambda: any(i.node_name == RECORDER_NODE for i in
                                      p.node.get_subscriptions_info_by_topic(
                                          '/hyperarm/tendon_moment_cmd')), 120,
                          'the recorder to follow the controller')

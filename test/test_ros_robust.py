@@ -9,8 +9,8 @@ from hyperarm_control.law.presets import Preset
 from hyperarm_control.ros.demo import run_loop
 from hyperarm_control.study.tuning import GainBounds, tune
 from hyperarm_control.study.uncertainty import build_box, parse_uncertainty
+from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import CONTROLLER_NODE
-from hyperarm_sim.params import section_key
 import numpy as np
 import pytest
 from ros_harness import new_domain

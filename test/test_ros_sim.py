@@ -45,7 +45,7 @@ def test_topics_types_and_contents():
         ei, ds = preset.arm.bending_stiffness, preset.grid.spacing
         np.testing.assert_allclose(effort[1:-1], ei * (q[2:] - q[:-2]) / (2 * ds), rtol=1e-12)
         assert effort[0] == 0.0
-        # no controller: the watchdog holds the safe moment, tau_d of the preset
+        # no controller: the initial state is offered under the safe moment, tau_d
         assert moments[-1].wrench.torque.z == pytest.approx(-3.8)
         assert effort[-1] == pytest.approx(-3.8)
         marker = markers[-1]
@@ -54,13 +54,16 @@ def test_topics_types_and_contents():
         assert (marker.points[0].x, marker.points[0].z) == (0.0, 0.0)
         diag = sim_diagnostics(diags)[-1]
         assert float(diag['cfl_number']) == pytest.approx(0.1225, abs=1e-3)
-        assert diag['watchdog_active'] == 'true'
+        assert diag['ticks'] == '0' and diag['start'] == 'on_first_command'  # time waits
+        assert not q.any()  # the initial shape of the preset
 
 
-def publish_commands(p, values, period=0.002, stamp_ns=0):
-    pub = p.node.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd',
-                                  qos_profile(LOOP_QOS))
-    p.spin_until(lambda: pub.get_subscription_count() > 0, 30, 'the simulator to subscribe')
+def publish_commands(p, values, period=0.002, stamp_ns=0, pub=None):
+    """Send ``values`` as commands, on ``pub`` or a new writer; return the writer."""
+    if pub is None:
+        pub = p.node.create_publisher(WrenchStamped, '/hyperarm/tendon_moment_cmd',
+                                      qos_profile(LOOP_QOS))
+        p.spin_until(lambda: pub.get_subscription_count() > 0, 30, 'the simulator to subscribe')
     for value in values:
         msg = WrenchStamped()
         msg.header.stamp.sec = stamp_ns
@@ -73,14 +76,18 @@ def publish_commands(p, values, period=0.002, stamp_ns=0):
 def test_clamp_nonfinite_and_watchdog():
     domain = new_domain()
     with node_process(domain, SIM, STABLE, tau_limit=2.0, command_timeout=0.3,
-                      diagnostics_period=0.1), probe(domain) as p:
+                      diagnostics_period=0.1, start='immediately'), probe(domain) as p:
         moments = p.record(WrenchStamped, '/hyperarm/tendon_moment', LOOP_QOS)
         diags = p.record(DiagnosticArray, '/diagnostics')
-        # a command above the limit is clamped to it
+        # a command above the limit is clamped to it (the first ones may go out before the
+        # simulator's reader knows this writer, so send until one lands)
         pub = publish_commands(p, [50.0] * 40)
-        assert moments[-1].wrench.torque.z == 2.0
+        p.spin_until(lambda: publish_commands(p, [50.0] * 5, pub=pub) and
+                     moments[-1].wrench.torque.z == 2.0, 30, 'the clamped command')
         # a non-finite command is dropped and the last good one stays
-        publish_commands(p, [1.5] * 20 + [math.nan, math.inf] * 10)
+        p.spin_until(lambda: publish_commands(p, [1.5] * 5, pub=pub) and
+                     moments[-1].wrench.torque.z == 1.5, 30, 'the command 1.5')
+        publish_commands(p, [math.nan, math.inf] * 10, pub=pub)
         assert moments[-1].wrench.torque.z == 1.5
         # so is one that is not a WrenchStamped's CDR at all
         for _ in range(5):
@@ -92,7 +99,7 @@ def test_clamp_nonfinite_and_watchdog():
                      10, 'the drops to be counted')
         assert int(sim_diagnostics(diags)[-1]['clamped_commands']) > 0
         # silence: after command_timeout the safe moment (tau_d = -3.8) is held, and said
-        del pub
+        p.node.destroy_publisher(pub)
         p.spin_until(lambda: moments[-1].wrench.torque.z == -2.0, 10,
                      'the safe moment, clamped to the limit')
         p.spin_until(lambda: any(s.level == DiagnosticStatus.WARN and 'watchdog' in s.message

@@ -8,6 +8,7 @@ import math
 from hyperarm_control.law.presets import Preset
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.loop.sim_loop import (LoopSettings, MAX_CATCH_UP_S, NS_PER_S, SimLoop,
+                                        START_IMMEDIATELY, START_ON_FIRST_COMMAND,
                                         START_POLL_NS)
 from hyperarm_sim.physics.stepper import ArmState, Trajectory, VerletStepper
 import numpy as np
@@ -20,7 +21,8 @@ DIAGNOSTIC_KEYS = {
     'mode', 'sim_time_s', 'ticks', 'cfl_number', 'applied_moment', 'watchdog_active',
     'watchdog_events', 'step_overruns', 'dropped_commands', 'clamped_commands',
     'answered_commands', 'lost_commands', 'late_commands', 'lockstep_retries',
-    'latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'diverged', 'wall_s'}
+    'latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'diverged', 'wall_s', 'start',
+    'stale_commands', 'open_loop_s', 'recovery_window_s', 'recovery_window_exceeded', 'paused'}
 
 
 @dataclass
@@ -64,12 +66,18 @@ class FakeNode:
 
 
 class Rig:
-    """A loop on a fake monotonic clock that also serves as the node's ROS clock."""
+    """
+    A loop on a fake monotonic clock that also serves as the node's ROS clock.
+
+    It starts immediately unless told otherwise, so that stepping, catch-up and the watchdog
+    are seen from the first period; the default start is tested on its own.
+    """
 
     def __init__(self, preset: Preset, readers: int = 1, writers: int = 1, **changes) -> None:
         self.preset = preset
         self.now = START
         self.node = FakeNode(readers, writers)
+        changes.setdefault('start', START_IMMEDIATELY)
         self.settings = replace(LoopSettings.from_values(preset.values), **changes)
         self.loop = SimLoop(preset.stepper, preset.sim, self.settings, self.node,
                             lambda: self.now, self.now)
@@ -319,20 +327,102 @@ def test_lockstep_waits_for_a_reader_and_a_command_writer(bent, readers, writers
     assert [s.stamp_ns for s in rig.node.states] == [0]
 
 
-def test_start_on_answer_offers_the_initial_state_until_answered_then_starts_the_clock(bent):
-    rig = Rig(bent, start_on_answer=True)
-    rig.run_until(START + 3 * START_POLL_NS)
+def test_by_default_time_waits_for_a_command_and_the_initial_state_is_offered_meanwhile(bent):
+    assert LoopSettings.from_values(bent.values).start == START_ON_FIRST_COMMAND  # the default
+    rig = Rig(bent, start=START_ON_FIRST_COMMAND)
+    assert rig.diagnostics()[1].startswith('waiting for a controller')
+    rig.run_until(START + 30 * rig.period)  # no controller: the arm stays where it is
     offers = rig.node.states
-    assert [s.stamp_ns for s in offers] == [START + k * START_POLL_NS for k in range(4)]
-    assert all(s.t == 0.0 for s in offers) and rig.loop.books.ticks == 0
+    assert [s.stamp_ns for s in offers] == [START + k * rig.period for k in range(31)]
+    assert all(s.t == 0.0 and s.applied == -3.8 for s in offers)
+    np.testing.assert_array_equal(offers[-1].q, bent.initial_state().q)
+    assert rig.loop.books.ticks == 0 and rig.diagnostics()[0] == 'OK'
     rig.command(0.0, 12345)  # answers nothing that went out
     assert not rig.loop.books.started
-    rig.command(0.0, offers[2].stamp_ns, after_ns=1234)
+    rig.command(0.0, offers[20].stamp_ns, after_ns=1234)
     answered_at = rig.now
     assert rig.loop.next_deadline_ns(rig.now) == answered_at + rig.period
     rig.run_until(answered_at + rig.period)
-    assert [(s.stamp_ns, s.t) for s in rig.node.states[4:]] == [(answered_at + rig.period,
-                                                                 0.001)]
+    assert [(s.stamp_ns, s.t, s.applied) for s in rig.node.states[31:]] == [
+        (answered_at + rig.period, 0.001, 0.0)]
+    assert rig.diagnostics()[1] == 'running'
+
+
+def test_start_immediately_steps_under_the_safe_moment_from_the_first_period(bent):
+    rig = Rig(bent, start=START_IMMEDIATELY, recovery_window=0.02)
+    rig.run_until(START + 15 * rig.period)
+    assert rig.loop.books.ticks == 15 and {s.applied for s in rig.node.states} == {-3.8}
+    level, message, values = rig.diagnostics()
+    assert level == 'WARN' and 'stale for 0.015 s of the 0.02 s recovery window, nearing' \
+        in message and values['open_loop_s'] == '0.015'
+    rig.run_until(START + 25 * rig.period)  # from t = 0 on, the arm has been in open loop
+    assert rig.diagnostics()[0] == 'ERROR' and rig.loop.books.window_exceeded_events == 1
+
+
+# --- commands that stop: hold or pause, and the recovery window --------------------------
+def answer_every_state(rig: Rig, until_ns: int) -> None:
+    """Answer each state at once with the moment 0, as a controller would, up to ``until_ns``."""
+    while rig.now < until_ns:
+        rig.run_until(rig.now + rig.period)
+        rig.command(0.0, rig.node.states[-1].stamp_ns)
+
+
+def test_hold_steps_on_under_the_safe_moment_and_reports_the_recovery_window(bent):
+    rig = Rig(bent, recovery_window=0.05, command_timeout=0.01)
+    answer_every_state(rig, START + 20 * rig.period)
+    rig.run_until(START + 45 * rig.period)  # the controller stops after 20 periods
+    level, message, values = rig.diagnostics()
+    assert level == 'WARN' and 'of the 0.05 s recovery window' in message
+    assert 'nearing' not in message and values['recovery_window_s'] == '0.05'
+    rig.run_until(START + 60 * rig.period)
+    assert 'nearing' in rig.diagnostics()[1]
+    rig.run_until(START + 90 * rig.period)
+    level, message, values = rig.diagnostics()
+    assert level == 'ERROR' and 'past the 0.05 s recovery window' in message
+    assert values['recovery_window_exceeded'] == '1'
+    # stale from 10.5 periods after the last command: the deadline of tick 31
+    assert float(values['open_loop_s']) == pytest.approx(0.060, abs=1e-9)
+    logs = [(level, text) for level, text in rig.node.logs if 'recovery window' in text]
+    assert [level for level, _ in logs] == ['warn', 'error']
+    assert rig.loop.books.ticks == 90  # time ran on all along: hold is what the arm does
+    answer_every_state(rig, rig.now + 5 * rig.period)
+    assert rig.diagnostics()[:2] == ('OK', 'running')
+
+
+def test_pause_stops_simulated_time_while_commands_are_stale_and_resumes_with_them(bent):
+    rig = Rig(bent, stale_commands='pause', command_timeout=0.01, recovery_window=0.05)
+    answer_every_state(rig, START + 20 * rig.period)
+    before = rig.loop.books.state.copy()
+    rig.run_until(START + 500 * rig.period)  # a controller restarted: far past the window
+    books = rig.loop.books
+    # stale from 10.5 periods after the last command, at the deadline of tick 31
+    assert books.ticks == 30 and books.paused and books.window_exceeded_events == 0
+    assert rig.node.states[-1].t == pytest.approx(0.030, abs=1e-12)  # offered, standing still
+    assert rig.node.states[-1].stamp_ns == START + 500 * rig.period
+    level, message, values = rig.diagnostics()
+    assert level == 'WARN' and message.startswith('paused at t = 0.03 s')
+    assert values['paused'] == 'true' and values['open_loop_s'] == '0'
+    np.testing.assert_array_equal(books.state.q, rig.node.states[-1].q)
+    assert not np.array_equal(before.q, books.state.q)  # the pause froze the held state
+    rig.command(0.0, rig.node.states[-1].stamp_ns)  # the new controller answers
+    rig.run_until(rig.now + 3 * rig.period)
+    assert rig.loop.books.ticks == 33 and not rig.loop.books.paused  # no catch-up burst
+    assert rig.loop.books.overruns == 0
+    assert [level for level, text in rig.node.logs if 'paused' in text] == ['warn']
+    assert any('runs on from t = 0.03 s' in text for _, text in rig.node.logs)
+
+
+def test_stale_commands_can_be_switched_live(bent):
+    rig = Rig(bent, command_timeout=0.01)
+    answer_every_state(rig, START + 20 * rig.period)
+    rig.loop.set_stale_commands('pause')
+    rig.run_until(START + 100 * rig.period)
+    assert rig.loop.books.ticks == 30
+    with pytest.raises(ParameterError, match='stale_commands'):
+        rig.loop.set_stale_commands('freeze')
+    rig.loop.set_stale_commands('hold')
+    rig.run_until(START + 110 * rig.period)
+    assert rig.loop.books.ticks == 40
 
 
 # --- the end of a run, and a new one -----------------------------------------------------

@@ -15,8 +15,8 @@ from hyperarm_control.law.controller_step import ControllerStep
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.stability import Certificate, live_gain_conditions
+from hyperarm_sim.config.params import FIELDS
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.params import FIELDS
 from hyperarm_sim.physics.model import ArmModel
 
 LAW_PARAMETERS = tuple(name for name in PDLaw.PARAMETERS if FIELDS[name].live)

@@ -8,16 +8,16 @@ The boundary PD law (3.3).
 clipped to the actuator limit. The law is affine in the state, so it is built once as a
 :class:`LinearFeedback`, which both the compiled stepper and the controller node evaluate.
 Its settings, :class:`PDGains` and :class:`DesiredShape`, are defined with the parameter
-schema in :mod:`hyperarm_sim.settings`.
+schema in :mod:`hyperarm_sim.config.settings`.
 """
 
 from typing import Any, Mapping
 
 from hyperarm_control.law.output import OutputFunctional
-from hyperarm_sim.config import parameter_names
+from hyperarm_sim.config.settings import DesiredShape, PDGains
+from hyperarm_sim.config.typed import parameter_names
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.feedback import LinearFeedback
-from hyperarm_sim.settings import DesiredShape, PDGains
 import numpy as np
 
 

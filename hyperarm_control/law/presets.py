@@ -8,13 +8,13 @@ from typing import Any, Iterable, Mapping
 
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
-from hyperarm_sim.params import (coerce, defaults, parse_override, plant_params,
-                                 read_params_file, resolve_preset)
+from hyperarm_sim.config.params import (coerce, defaults, parse_override, plant_params,
+                                        read_params_file, resolve_preset)
+from hyperarm_sim.config.settings import DesiredShape, GridSettings, PDGains, SimSettings
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
-from hyperarm_sim.settings import DesiredShape, GridSettings, PDGains, SimSettings
 
 
 def _changes(changes: Mapping[str, Any]) -> dict[str, Any]:

@@ -7,9 +7,11 @@ from typing import Any
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.records import figures
-from hyperarm_control.records.bag_reader import read_bag
+from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
+from hyperarm_control.records.bag_writer import DROPPED_REPEATS
 from hyperarm_control.records.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
-from hyperarm_sim.params import read_params_file, resolve_preset
+from hyperarm_sim.config.params import read_params_file, resolve_preset
+from hyperarm_sim.interface import join_namespace, STATE
 from hyperarm_sim.physics.kinematics import backbone
 import numpy as np
 
@@ -22,6 +24,7 @@ def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], 
     bag = read_bag(Path(path), fields=ANALYSED_FIELDS)
     values = read_params_file(resolve_preset(params)) if params else None
     metrics = analyse(RunRecord.from_bag(bag, values))
+    metrics['resent_states'] = resent_states(bag)
     metrics['bag'] = str(path)
     metrics['messages'] = bag.message_count
     metrics['truncated'] = bool(bag.truncated)
@@ -30,6 +33,21 @@ def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], 
         warning = (f'{bag.truncated}; analysed the readable part. `hyperarm recover {path}` '
                    'rewrites it as a complete bag')
     return metrics, warning
+
+
+def resent_states(bag: Bag) -> int:
+    """
+    Count the state messages that repeat an earlier state: lockstep re-sends.
+
+    The recorder keeps one copy of a re-sent state and counts the others in metadata.yaml's
+    ``custom_data``; a bag from another recorder holds them all, with one stamp, and the
+    analysis keeps the first of each stamp. Either way each state counts once.
+    """
+    state = join_namespace(bag.namespace, STATE)
+    dropped = int(bag.custom_data.get(f'{DROPPED_REPEATS}:{state}', 0))
+    series = bag.stamped(STATE_TOPIC)
+    kept = 0 if series is None else len(series) - np.unique(series.stamp_ns).size
+    return dropped + kept
 
 
 def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +116,7 @@ def _marks(changes) -> list[tuple[float, str]]:
 
 
 COMPARED = ('final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise', 'max_abs_tau',
-            'control_effort', 'decay_rate', 'latency_p50_ms', 'latency_p99_ms',
+            'control_effort', 'decay_rate', 'answer_latency_p50_ms', 'answer_latency_p99_ms',
             'lost_commands')
 
 
@@ -110,8 +128,10 @@ def report_lines(metrics: dict[str, Any]) -> list[str]:
         value = m.get(key)
         return 'n/a' if value is None or (isinstance(value, float) and value != value) \
             else format(value, fmt)
+    resent = m.get('resent_states') or 0
     lines = [
-        f'{m["bag"]}: {m["states"]} states over {m["duration_s"]:.4g} s, k1 {m["k1"]:g}, '
+        f'{m["bag"]}: {m["states"]} states over {m["duration_s"]:.4g} s'
+        f'{f" ({resent} re-sent copies counted once)" if resent else ""}, k1 {m["k1"]:g}, '
         f'k2 {m["k2"]:g}',
         f'final e {num("final_e", "+.6g")} (certificate predicts '
         f'{num("predicted_final_e", "+.6g")}), settling time (2 %) '
@@ -121,9 +141,10 @@ def report_lines(metrics: dict[str, Any]) -> list[str]:
         f'decay rate {num("decay_rate")} 1/s fitted; certified: e-dynamics '
         f'{num("certified_error_decay_rate")} 1/s, full loop abscissa '
         f'{num("certified_spectral_abscissa", "+.4g")} 1/s',
-        f'loop latency p50 {num("latency_p50_ms", ".3f")} ms, p99 {num("latency_p99_ms", ".3f")}'
-        f' ms, {m["lost_commands"]} lost commands of {m["answered_states"] + m["lost_commands"]}'
-        f', watchdog events {m["watchdog_events"] if m["watchdog_events"] is not None else "n/a"}',
+        f'answer latency (state sent to answer sent) p50 {num("answer_latency_p50_ms", ".3f")} '
+        f'ms, p99 {num("answer_latency_p99_ms", ".3f")} ms, {m["lost_commands"]} lost commands'
+        f' of {m["answered_states"] + m["lost_commands"]}, watchdog events '
+        f'{m["watchdog_events"] if m["watchdog_events"] is not None else "n/a"}',
         f'gravity ratio ||h(q)||/||q|| {num("gravity_ratio")} against eta {num("eta")}',
     ]
     for change in m['parameter_changes']:

@@ -98,6 +98,8 @@ class Bag:
     message_count: int = 0
     namespace: str = '/'
     """The arm's namespace, found from its topics' names."""
+    custom_data: dict[str, str] = field(default_factory=dict)
+    """metadata.yaml's ``custom_data`` (the recorder's counts of repeats it kept once)."""
 
     def stamped(self, topic: str) -> StampedSeries | None:
         """Return a stamped topic's series, or None if the bag has none of it."""
@@ -293,21 +295,28 @@ def read_bag(path: Path, topics: set[str] | None = None,
     files = bag_files(path)
     bag = Bag(Path(path), files)
     wanted = set(STAMPED_TOPICS) | set(EVENT_TOPICS) if topics is None else set(topics)
-    expected = _listed_counts(Path(path))
+    expected, bag.custom_data = _listed(Path(path))
     for file in files:
         _read_file(file, bag, wanted, expected, fields or {})
     return bag
 
 
-def _listed_counts(path: Path) -> dict[str, int]:
-    """Message count per topic in a bag directory's metadata.yaml ({} if it has none)."""
+def _listed(path: Path) -> tuple[dict[str, int], dict[str, str]]:
+    """
+    Return the message count per topic and the ``custom_data`` of a bag's metadata.yaml.
+
+    Both are {} if the directory has none, or it cannot be read: the counts are only a hint
+    for the column sizes.
+    """
     meta = path / 'metadata.yaml'
     try:
         info = _load_yaml(meta.read_text())['rosbag2_bagfile_information']
-        return {t['topic_metadata']['name']: int(t['message_count'])
-                for t in info['topics_with_message_count']}
+        counts = {t['topic_metadata']['name']: int(t['message_count'])
+                  for t in info['topics_with_message_count']}
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
-        return {}  # only a hint for the column sizes
+        return {}, {}
+    custom = info.get('custom_data')
+    return counts, {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
 
 
 def _read_file(file: Path, bag: Bag, wanted: set[str], expected: dict[str, int],

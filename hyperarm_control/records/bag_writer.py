@@ -21,6 +21,11 @@ publish time keeps the true time) and counted in :attr:`BagWriter.late_messages`
 ``metadata.yaml``, so a process killed without warning leaves a readable prefix and a
 metadata file that describes it; :func:`recover_bag` turns such a prefix into a complete bag
 again.
+
+A topic registered with ``drop_repeats`` keeps one copy of a message sent again: a message
+whose bytes equal those of the message before it on that topic is not written, and is
+counted (:attr:`BagWriter.repeats`). The counts go into ``metadata.yaml``'s
+``custom_data`` (rosbag2's place for a bag's own key/value pairs), so a reader sees them.
 """
 
 from dataclasses import dataclass, field
@@ -45,6 +50,9 @@ ROS_DISTRO = 'jazzy'
 LIBRARY = 'hyperarm_recorder 0.1.0'
 PARAMETERS_PREFIX = 'hyperarm/parameters:'
 """Name prefix of the MCAP metadata records holding a node's parameters, then its name."""
+DROPPED_REPEATS = 'dropped_repeats'
+"""``custom_data`` key of the repeats dropped over every topic; ``dropped_repeats:<topic>``
+holds one topic's, for each topic that drops them."""
 READ_ERRORS = (McapError, ValueError, EOFError, struct.error)
 """What mcap raises on a damaged or cut MCAP file; a record cut short inside its fields gets
 as far as ``struct``, which refuses the bytes that are there."""
@@ -100,6 +108,12 @@ class _Topic:
     type_hash: str
     channel_id: int
     count: int = 0
+    """Messages written (or waiting in the reorder buffer), repeats not counted."""
+    drop_repeats: bool = False
+    repeats: int = 0
+    """Messages not written because their bytes equalled the previous message's."""
+    last: bytes | None = None
+    """The previous message given, kept only while repeats are dropped."""
 
 
 @dataclass
@@ -120,6 +134,8 @@ class BagWriter:
     late_messages: int = field(default=0, init=False)
     """Messages that came after a later one was written, so were written with a later log
     time than their own (publish time unchanged)."""
+    custom_data: dict[str, str] = field(default_factory=dict, init=False)
+    """Key/value pairs for metadata.yaml's ``custom_data``; the repeat counts are added."""
 
     def __post_init__(self) -> None:
         self.directory = Path(self.directory)
@@ -151,9 +167,19 @@ class BagWriter:
         """Messages given so far, over all topics (those still in the reorder buffer too)."""
         return sum(t.count for t in self.topics.values())
 
+    @property
+    def repeats(self) -> dict[str, int]:
+        """Repeats dropped so far, per topic that drops them."""
+        return {t.name: t.repeats for t in self.topics.values() if t.drop_repeats or t.repeats}
+
     def add_topic(self, name: str, msg_type: str, qos: list[dict],
-                  topic_type_hash: str | None = None) -> int:
-        """Register a topic (once) and return its channel id."""
+                  topic_type_hash: str | None = None, drop_repeats: bool = False) -> int:
+        """
+        Register a topic (once) and return its channel id.
+
+        With ``drop_repeats`` a message equal, byte for byte, to the one given before it on
+        this topic is counted and not written; ``stop_dropping_repeats`` ends that.
+        """
         if name in self.topics:
             return self.topics[name].channel_id
         schema_id = self._schemas.get(msg_type)
@@ -165,13 +191,29 @@ class BagWriter:
         channel_id = self._writer.register_channel(
             name, MESSAGE_ENCODING, schema_id,
             metadata={'offered_qos_profiles': qos_yaml(qos), 'topic_type_hash': digest})
-        self.topics[name] = _Topic(name, msg_type, list(qos), digest, channel_id)
+        self.topics[name] = _Topic(name, msg_type, list(qos), digest, channel_id,
+                                   drop_repeats=drop_repeats)
         return channel_id
 
+    def stop_dropping_repeats(self, topic: str) -> None:
+        """Write every message of ``topic`` from now on (its count so far stays)."""
+        entry = self.topics.get(topic)
+        if entry is not None:
+            entry.drop_repeats, entry.last = False, None
+
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int | None = None,
-              sequence: int = 0) -> None:
-        """Add one serialised message of a registered topic; it is written in log-time order."""
+              sequence: int = 0) -> bool:
+        """
+        Add one serialised message of a registered topic; it is written in log-time order.
+
+        Return False for a repeat that was dropped (see ``add_topic``), True otherwise.
+        """
         entry = self.topics[topic]
+        if entry.drop_repeats:
+            if data == entry.last:
+                entry.repeats += 1
+                return False
+            entry.last = bytes(data)
         entry.count += 1
         publish_ns = log_ns if publish_ns is None else publish_ns
         sequence &= 0xFFFFFFFF
@@ -179,13 +221,14 @@ class BagWriter:
             # too late to be put in its place: written now, at the latest time written
             self.late_messages += 1
             self._add(self.end_ns, entry.channel_id, publish_ns, sequence, data)
-            return
+            return True
         heapq.heappush(self._pending, (log_ns, self._arrivals, entry.channel_id, publish_ns,
                                        sequence, data))
         self._arrivals += 1
         if self._newest_ns is None or log_ns > self._newest_ns:
             self._newest_ns = log_ns
         self._write_pending(self._newest_ns - self.reorder_window_ns)
+        return True
 
     def _write_pending(self, before_ns: int | None = None) -> None:
         """Write the buffered messages older than ``before_ns`` (all of them if None)."""
@@ -232,8 +275,13 @@ class BagWriter:
 
     def metadata(self) -> dict:
         """Return the rosbag2 metadata.yaml content (after ``flush``: of what was written)."""
+        custom = dict(self.custom_data)
+        repeats = self.repeats
+        if repeats:
+            custom[DROPPED_REPEATS] = str(sum(repeats.values()))
+            custom.update({f'{DROPPED_REPEATS}:{name}': str(n) for name, n in repeats.items()})
         return bag_metadata(self.path.name, self.topics.values(), self.start_ns or 0,
-                            self.end_ns)
+                            self.end_ns, custom)
 
     def _write_metadata_file(self) -> None:
         target = self.directory / 'metadata.yaml'
@@ -242,7 +290,8 @@ class BagWriter:
         tmp.replace(target)
 
 
-def bag_metadata(file_name: str, topics: Iterable, start_ns: int, end_ns: int) -> dict:
+def bag_metadata(file_name: str, topics: Iterable, start_ns: int, end_ns: int,
+                 custom_data: dict[str, str] | None = None) -> dict:
     """Build rosbag2's metadata.yaml (version 9) for one MCAP file."""
     topics = list(topics)
     count = sum(t.count for t in topics)
@@ -265,7 +314,7 @@ def bag_metadata(file_name: str, topics: Iterable, start_ns: int, end_ns: int) -
         'relative_file_paths': [file_name],
         'files': [{'path': file_name, 'starting_time': start, 'duration': duration,
                    'message_count': count}],
-        'custom_data': None,
+        'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }}
 
@@ -299,9 +348,11 @@ def recover_bag(directory: Path) -> Recovery:
     if not error:
         return Recovery(sum(isinstance(r, Message) for r in records), 0, source, '')
     backup = source.with_name(source.name + '.truncated')
+    custom = _custom_data(directory / 'metadata.yaml')
     source.replace(backup)
     (directory / 'metadata.yaml').unlink(missing_ok=True)
     writer = BagWriter(directory)
+    writer.custom_data.update(custom)  # the repeat counts of the last flush, say
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
     channels: dict[int, str] = {}
     messages: list[Message] = []
@@ -323,6 +374,15 @@ def recover_bag(directory: Path) -> Recovery:
     return Recovery(len(messages), len(channels), backup, error)
 
 
+def _custom_data(path: Path) -> dict[str, str]:
+    """Return the ``custom_data`` of a metadata.yaml ({} if it has none or cannot be read)."""
+    try:
+        info = yaml.safe_load(path.read_text())['rosbag2_bagfile_information']
+        return {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return {}
+
+
 def _readable_records(path: Path) -> tuple[list, str]:
     """Read records up to the first damaged one; return them and what stopped the read."""
     records: list = []
@@ -333,3 +393,16 @@ def _readable_records(path: Path) -> tuple[list, str]:
         except READ_ERRORS as err:
             return records, f'{type(err).__name__} {err}'.strip()
     return records, ''
+
+
+TIME_TYPES = ('std_msgs/Header', 'builtin_interfaces/Time')
+
+
+def stamps_itself(msg_class) -> bool:
+    """
+    Whether messages of ``msg_class`` carry their own time, as a field of TIME_TYPES.
+
+    Two such messages with equal bytes have one stamp and one content: one sample, sent
+    twice. A message without a time (a std_msgs/Bool, say) can rightly repeat itself.
+    """
+    return any(t in TIME_TYPES for t in msg_class.get_fields_and_field_types().values())

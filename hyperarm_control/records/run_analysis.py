@@ -13,7 +13,7 @@ on what the controller happened to publish on /hyperarm/tracking.
 
 from dataclasses import dataclass, field
 import math
-from typing import Any
+from typing import Any, Callable
 
 from hyperarm_control.law.controller_step import gravity_ratio
 from hyperarm_control.law.metrics import settling_time
@@ -22,10 +22,10 @@ from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, MOMENT_TOPIC,
                                                  PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
+from hyperarm_sim.config.params import coerce, defaults, FIELDS
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import is_status, SIM_LOOP_STATUS
 from hyperarm_sim.loop.loop_stats import lost_between_answers
-from hyperarm_sim.params import coerce, defaults, FIELDS
 import numpy as np
 
 ANALYSED_FIELDS = {STATE_TOPIC: {'position', 'velocity'}}
@@ -246,8 +246,8 @@ def analyse(record: RunRecord) -> dict[str, Any]:
         'certified_error_decay_rate': float(certificate.error.rate),
         'certified_spectral_abscissa': float(certificate.spectrum.abscissa),
         'certified_stable': bool(certificate.stable),
-        'latency_p50_ms': float(np.percentile(latency_ms, 50)) if latency_ms.size else math.nan,
-        'latency_p99_ms': float(np.percentile(latency_ms, 99)) if latency_ms.size else math.nan,
+        **latency_metrics(lambda p: float(np.percentile(latency_ms, p)) if latency_ms.size
+                          else math.nan),
         'lost_commands': lost,
         'answered_states': answered,
         'rejected_states': int(record.rejected_states),
@@ -267,11 +267,11 @@ def analyse(record: RunRecord) -> dict[str, Any]:
 def _loop_figures(record: RunRecord, stamps: np.ndarray, sent_ns: np.ndarray
                   ) -> tuple[np.ndarray, int, int]:
     """
-    Latency [ms] of each answered state, lost and answered counts, from the stamps.
+    Answer latency [ms] of each answered state, lost and answered counts, from the stamps.
 
-    A command carries the stamp of the state it answers; the latency is from the simulator
-    sending the state to the controller sending its answer (both source times, one host
-    clock). Receive times at the recorder would not do: it may get the answer before the
+    A command carries the stamp of the state it answers; the answer latency is from the
+    simulator sending the state to the controller sending its answer (both source times, one
+    host clock). Receive times at the recorder would not do: it may get the answer before the
     state. Lost commands are counted by the loop's own rule
     (:func:`~hyperarm_sim.loop.loop_stats.lost_between_answers`).
     """
@@ -291,9 +291,36 @@ def _loop_figures(record: RunRecord, stamps: np.ndarray, sent_ns: np.ndarray
     return latency, lost_between_answers(answered), int(answered_rows.size)
 
 
-def _gravity_ratio(preset: Preset, q: np.ndarray, most: int = 2000) -> float:
+def latency_metrics(percentile: Callable[[float], float]) -> dict[str, float]:
+    """
+    Return the answer latency metrics, given that latency's percentile function [ms].
+
+    One place for their names: :func:`analyse` gives numpy's percentile of every answer,
+    the analysis node's streaming summary (:mod:`.streaming_run`) a histogram's.
+
+    This is the **answer latency**: from the simulator sending a state to the controller
+    sending the command that answers it, both source times in the bag. It is not the
+    simulator's **loop latency** (its diagnostics' ``latency_*``, which ``hyperarm demo``
+    prints), a round trip timed by the simulator. ``latency_p50_ms`` and ``latency_p99_ms``,
+    the keys of older releases, stay as aliases of the answer latency.
+    """
+    p50, p99 = percentile(50), percentile(99)
+    return {'answer_latency_p50_ms': p50, 'answer_latency_p99_ms': p99,
+            'latency_p50_ms': p50, 'latency_p99_ms': p99}
+
+
+GRAVITY_SAMPLES = 2000
+"""The gravity ratio is the largest over at most this many states, evenly spaced."""
+
+
+def gravity_rows(count: int, most: int = GRAVITY_SAMPLES) -> np.ndarray:
+    """Return the rows, of ``count`` states, that the gravity ratio is taken over."""
+    return np.unique(np.linspace(0, count - 1, min(count, most)).astype(int))
+
+
+def _gravity_ratio(preset: Preset, q: np.ndarray, most: int = GRAVITY_SAMPLES) -> float:
     """Return the largest ||h(q)|| / ||q|| over (up to ``most`` of) the states."""
-    rows = np.unique(np.linspace(0, len(q) - 1, min(len(q), most)).astype(int))
+    rows = gravity_rows(len(q), most)
     return max((gravity_ratio(preset.model, q[i]) for i in rows), default=0.0)
 
 

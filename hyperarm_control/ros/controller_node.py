@@ -23,11 +23,11 @@ from hyperarm_control.law.controller_step import Command, ControllerStep
 from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.stability import certify
+from hyperarm_sim.config.params import arm_params, defaults, FIELDS
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (COMMAND, CONTROLLER_LOOP_STATUS, CONTROLLER_NODE, DIAGNOSTICS,
                                     EVENT_QOS, GAIN_STATUS, GRAVITY_STATUS, LOOP_QOS, STATE,
                                     status_name, TIP_FRAME, TRACKING, TRACKING_FIELDS)
-from hyperarm_sim.params import arm_params, defaults, FIELDS
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.ros.loop_thread import LoopThread
@@ -80,10 +80,7 @@ class ControllerNode(Node):
             stride=len(TRACKING_FIELDS))]
         self.create_timer(self.values['diagnostics_period'], self._publish_diagnostics)
         self.loop.start()
-        self.get_logger().info(
-            f'k1 {law.gains.k1:g}, k2 {law.gains.k2:g}; full closed loop '
-            f'{"certified stable" if self.certificate.stable else "NOT certified stable"} '
-            f'(spectral abscissa {self.certificate.spectrum.abscissa:+.4g} 1/s)')
+        self._log_certificate(self.certificate)
 
     # --- the loop thread -----------------------------------------------------------------
     def _on_state(self, data: bytes, _info: dict) -> None:
@@ -136,7 +133,19 @@ class ControllerNode(Node):
             elif law is self.step.law:
                 self.certificate = future.result()
                 self.step.weights = self.certificate.weights
+                self._log_certificate(self.certificate)
         self._background.submit(certify, self.model, law).add_done_callback(certified)
+
+    def _log_certificate(self, certificate) -> None:
+        """Log the law's certificate: at WARN when the full closed loop is not certified."""
+        gains = self.step.law.gains
+        text = (f'k1 {gains.k1:g}, k2 {gains.k2:g}; full closed loop '
+                f'{"certified stable" if certificate.stable else "NOT certified stable"} '
+                f'(spectral abscissa {certificate.spectrum.abscissa:+.4g} 1/s)')
+        if certificate.stable:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
 
     # --- diagnostics ---------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:

@@ -6,6 +6,16 @@
 The demo starts the recorder, then both nodes, on one params file, watches the loop through
 /hyperarm/tracking and both nodes' /diagnostics from a small node of its own, and ends
 every process it started, on success, on error and on Ctrl-C.
+
+The summary of a recorded run is ``hyperarm analyze`` of its bag (:func:`summarise_bag`):
+final e, settling time, gravity ratio, lost and answered commands and the answer latency
+come from every recorded state, so a lockstep rerun prints the same digits and the demo
+cannot disagree with the analysis. Only the loop latency (the simulator's own round trip)
+and the wall time come from the simulator's diagnostics. Without a recorder the demo can
+only summarise what it saw live (:func:`summarise`): /hyperarm/tracking, every
+``tracking_every``-th answered state (re-sent states shift which ones), and the gravity
+ratio the controller reported every ``diagnostics_period`` of wall time. Those figures are
+close to the bag's, not equal, and vary between reruns; there is no answer latency.
 """
 
 from dataclasses import dataclass, field
@@ -19,11 +29,13 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.records.analyze import analyze_bag
+from hyperarm_control.records.bag_reader import BagReadError
+from hyperarm_control.records.run_analysis import AnalysisError, public
+from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, GRAVITY_STATUS,
                                     RECORDER_NODE, SIM_LOOP_STATUS, SIM_NODE, status_name,
                                     TRACKING)
-from hyperarm_sim.params import section_key
-from hyperarm_sim.ros.loop_thread import loop_node_name
 import numpy as np
 import rclpy
 from rclpy.context import Context
@@ -65,7 +77,7 @@ def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record
     """Write the node settings the demo adds on top of the preset."""
     sim = {'lockstep': lockstep, 'diagnostics_period': 0.5,
            'wait_for_subscribers': 2 if record else 1, 'wait_for_all_readers': record,
-           'start_on_answer': True, **extra}
+           **extra}
     if lockstep:
         sim['stop_after'] = float(duration)
     path = run_dir / 'demo_overrides.yaml'
@@ -147,7 +159,7 @@ class _Watcher:
 
     def recorder_follows(self, topics: tuple[str, ...]) -> bool:
         """Whether the recorder has subscribed to every one of ``topics``."""
-        return all(any(info.node_name == loop_node_name(RECORDER_NODE) for info in
+        return all(any(info.node_name == RECORDER_NODE for info in
                        self.node.get_subscriptions_info_by_topic(topic)) for topic in topics)
 
     def spin_until(self, done, timeout: float, procs: list[subprocess.Popen], what: str
@@ -253,13 +265,41 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
 
 def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
              record: bool = True) -> dict:
-    """Run the demo loop and return its summary; the tracking series and bag go to run_dir."""
+    """
+    Run the demo loop and return its summary; the tracking series and bag go to run_dir.
+
+    Recorded, the summary is the analysis of the bag (:func:`summarise_bag`); without a
+    recorder, what the demo saw live (:func:`summarise`), with a note on stderr of what that
+    cannot give.
+    """
     seen = run_loop(params, duration, lockstep, run_dir, record=record)
     np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
                         tau=np.asarray(seen.tau))
-    summary = summarise(seen, lockstep)
-    summary['bag'] = str(run_dir) if record else None
+    if not record:
+        print(f'hyperarm demo: {LIVE_ONLY}', file=sys.stderr)
+        return summarise(seen, lockstep)
+    try:
+        metrics, warning = analyze_bag(run_dir)
+    except (AnalysisError, BagReadError) as err:
+        raise DemoError(f"the run's bag cannot be analysed: {err}") from None
+    if warning:
+        print(f'hyperarm demo: warning: {warning}', file=sys.stderr)
+    summary = summarise_bag(public(metrics), seen, lockstep)
+    summary['bag'] = str(run_dir)
     return summary
+
+
+LIVE_ONLY = ('no recorder: final e and settling time are from /hyperarm/tracking (every '
+             'tracking_every-th answered state) and the gravity ratio is the largest the '
+             'controller reported in its diagnostics, so they vary between reruns; there is no '
+             'answer latency. Record (the default) to summarise every state.')
+"""What a run without the recorder cannot report."""
+
+FROM_THE_BAG = ('states', 'duration_s', 'final_e', 'predicted_final_e', 'settling_time_s',
+                'overshoot_percent', 'iae', 'ise', 'max_abs_tau', 'decay_rate',
+                'answer_latency_p50_ms', 'answer_latency_p99_ms', 'lost_commands',
+                'answered_states', 'resent_states', 'watchdog_events', 'gravity_ratio', 'eta')
+"""The metrics of ``hyperarm analyze`` that a recorded demo's summary reports, unchanged."""
 
 
 def _duration(t: np.ndarray, diag: dict, lockstep: bool) -> float:
@@ -269,17 +309,62 @@ def _duration(t: np.ndarray, diag: dict, lockstep: bool) -> float:
     return float(t[-1] - (0.0 if lockstep else t[0])) if t.size else 0.0
 
 
+def _loop_latency(diag: dict) -> dict:
+    """
+    Return the simulator's loop latency [ms], from its diagnostics: publish to answer taken.
+
+    ``latency_p50_ms`` and ``latency_p99_ms``, the demo's keys of older releases, stay as
+    aliases; ``answer_latency_*`` (from a bag) is another span.
+    """
+    p50, p99 = (float(diag.get(f'latency_{p}_ms', 'nan')) for p in ('p50', 'p99'))
+    return {'loop_latency_p50_ms': p50, 'loop_latency_p99_ms': p99,
+            'loop_latency_max_ms': float(diag.get('latency_max_ms', 'nan')),
+            'latency_p50_ms': p50, 'latency_p99_ms': p99}
+
+
+def summarise_bag(metrics: dict, seen: Observed, lockstep: bool) -> dict:
+    """
+    Return a recorded demo's summary: ``hyperarm analyze``'s metrics of its bag.
+
+    ``metrics`` is the analysis's JSON (:func:`~hyperarm_control.records.run_analysis.public`);
+    every key of FROM_THE_BAG is taken as it is there. The simulator's diagnostics add the
+    loop latency, the wall time and the lockstep re-sends. ``answered_commands`` and
+    ``gravity_ratio_max``, the keys of older releases, repeat ``answered_states`` and
+    ``gravity_ratio``.
+    """
+    diag = seen.sim_diagnostics
+    return {
+        'mode': 'lockstep' if lockstep else 'free_run',
+        'source': 'bag',
+        **{key: metrics.get(key) for key in FROM_THE_BAG},
+        'answered_commands': metrics.get('answered_states'),
+        'gravity_ratio_max': metrics.get('gravity_ratio'),
+        **_loop_latency(diag),
+        'lockstep_retries': int(diag.get('lockstep_retries', 0)),
+        'wall_s': float(diag.get('wall_s', 'nan')),
+        'bag': None,
+    }
+
+
 def summarise(seen: Observed, lockstep: bool) -> dict:
-    """Return the demo's summary: final e, settling time, latency and lost commands."""
+    """
+    Return the summary of what the demo saw live, for a run without the recorder.
+
+    Final e and settling time from /hyperarm/tracking, the gravity ratio the controller
+    reported, the simulator's counts and loop latency. Not reproducible to the digit
+    (LIVE_ONLY says why); the bag's summary is :func:`summarise_bag`.
+    """
     diag = seen.sim_diagnostics
     t, e = np.asarray(seen.t), np.asarray(seen.e)
     return {
         'mode': 'lockstep' if lockstep else 'free_run',
+        'source': 'live',
         'duration_s': _duration(t, diag, lockstep),
         'final_e': float(e[-1]) if e.size else float('nan'),
         'settling_time_s': settling_time(t, e, start=0.0 if lockstep else None),
-        'latency_p50_ms': float(diag.get('latency_p50_ms', 'nan')),
-        'latency_p99_ms': float(diag.get('latency_p99_ms', 'nan')),
+        **_loop_latency(diag),
+        'answer_latency_p50_ms': None,
+        'answer_latency_p99_ms': None,
         'lost_commands': int(diag.get('lost_commands', 0)),
         'answered_commands': int(diag.get('answered_commands', 0)),
         'watchdog_events': int(diag.get('watchdog_events', 0)),

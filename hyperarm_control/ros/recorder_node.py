@@ -17,6 +17,10 @@ The recorded topics are served by a loop thread of their own
 simulator's 1000-state history. The bag writer puts the messages in log-time order.
 Discovery, parameter clients and the flush timer stay on the executor; a lock keeps them
 and the loop off the bag at the same time.
+
+Every subscription keeps all, so the lockstep simulator's keep-all writers wait for a
+recorder that falls behind (backpressure). A lockstep state sent again byte for byte is kept
+once and counted (``drop_repeats``); docs/RECORDS.md gives both rules and their reasons.
 """
 
 from datetime import datetime
@@ -24,7 +28,8 @@ import sys
 import threading
 from typing import Any
 
-from hyperarm_control.records.bag_writer import BagWriteError, BagWriter
+from hyperarm_control.records.bag_writer import (BagWriteError, BagWriter, DROPPED_REPEATS,
+                                                 stamps_itself)
 from hyperarm_control.records.sequence_gaps import SequenceGaps
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (CONTROLLER_NODE, join_namespace, RECORDED_TOPICS,
@@ -57,6 +62,10 @@ class RecorderNode(Node):
                               'this namespace')
         flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes; a '
                                      'kill -9 loses at most this much')
+        self.drop_repeats: bool = self._declare(
+            'drop_repeats', True, 'keep one copy of a message sent again: on a single-writer '
+            'topic of a stamped type, a message equal byte for byte to the one before it is '
+            'counted (metadata.yaml custom_data) and not written')
         if not (flush_period > 0.0):
             raise ParameterError('flush_period', 'must be > 0', flush_period)
         if not topics or not all(isinstance(t, str) and t for t in topics):
@@ -78,6 +87,8 @@ class RecorderNode(Node):
         self._readers: dict[str, Any] = {}
         self.sequence_gaps = SequenceGaps()
         self._asked: set[str] = set()
+        self._repeating: set[str] = set()
+        """Topics with a repeat dropped, each logged once."""
         self._parameter_clients: dict[str, tuple] = {}
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(flush_period, self._flush)
@@ -94,7 +105,11 @@ class RecorderNode(Node):
     # --- discovery -----------------------------------------------------------------------
     def _discover(self) -> None:
         for topic in self._readers:
-            self.sequence_gaps.writers(topic, self.count_publishers(topic))
+            writers = self.count_publishers(topic)
+            self.sequence_gaps.writers(topic, writers)
+            if writers > 1:  # equal bytes from two writers are two messages
+                with self._bag_lock:
+                    self.bag.stop_dropping_repeats(topic)
         types = dict(self.get_topic_names_and_types())
         for topic in self.topics:
             if topic in self._readers or topic not in types:
@@ -123,7 +138,9 @@ class RecorderNode(Node):
             with self._bag_lock:
                 self.bag.add_topic(topic, msg_type,
                                    [qos_dict(p.qos_profile) for p in publishers],
-                                   str(publishers[0].topic_type_hash))
+                                   str(publishers[0].topic_type_hash),
+                                   drop_repeats=self.drop_repeats and len(publishers) == 1
+                                   and stamps_itself(cls))
         except (BagWriteError, ImportError, AttributeError, ValueError) as err:
             self.get_logger().error(f'cannot record {topic} ({msg_type}): {err}')
             self._readers[topic] = None
@@ -133,7 +150,8 @@ class RecorderNode(Node):
         def on_message(data: bytes, info: dict) -> None:
             self._write(topic, data, info)
         self._readers[topic] = self.loop.subscribe(
-            cls, topic, adapted_qos([p.qos_profile for p in publishers]), on_message)
+            cls, topic, adapted_qos([p.qos_profile for p in publishers], keep_all=True),
+            on_message)
         self.get_logger().info(f'recording {topic} ({msg_type}, {len(publishers)} '
                                f'publisher{"s" if len(publishers) > 1 else ""})')
 
@@ -141,8 +159,12 @@ class RecorderNode(Node):
         sequence = info.get('publication_sequence_number') or 0
         self.sequence_gaps.received(topic, sequence)
         with self._bag_lock:
-            self.bag.write(topic, data, info['received_timestamp'], info['source_timestamp'],
-                           sequence)
+            written = self.bag.write(topic, data, info['received_timestamp'],
+                                     info['source_timestamp'], sequence)
+        if not written and topic not in self._repeating:
+            self._repeating.add(topic)
+            self.get_logger().info(f'{topic}: a message equal to the one before it, byte for '
+                                   'byte (a sample sent again): kept once, repeats counted')
 
     # --- parameters ----------------------------------------------------------------------
     def _ask_parameters(self, node: str, lister, getter) -> None:
@@ -170,15 +192,20 @@ class RecorderNode(Node):
         """Stop the loop, then finalise the bag: summary, statistics, metadata.yaml."""
         self.loop.stop()
         if not self.bag.closed:
+            repeats = self.bag.repeats
             self.bag.add_metadata('hyperarm/recorder', {
                 'sequence_gaps': str(self.sequence_gaps.total),
                 'late_messages': str(self.bag.late_messages),
+                DROPPED_REPEATS: str(sum(repeats.values())),
                 **{f'gaps:{name}': str(n) for name, n in self.sequence_gaps.gaps.items()},
-                **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()}})
+                **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()},
+                **{f'{DROPPED_REPEATS}:{name}': str(n) for name, n in repeats.items()}})
             self.bag.close()
+            dropped = ', '.join(f'{name} {n}' for name, n in repeats.items() if n) or 'none'
             print(f'{self.NODE_NAME}: wrote {self.bag.message_count} messages on '
                   f'{len(self.bag.topics)} topics to {self.bag.directory} '
-                  f'({self.sequence_gaps.total} lost before the recorder)', file=sys.stderr)
+                  f'({self.sequence_gaps.total} lost before the recorder; repeats kept once: '
+                  f'{dropped})', file=sys.stderr)
         super().destroy_node()
 
 

@@ -36,10 +36,10 @@ from hyperarm_control.law.stability import error_dynamics
 from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.uncertainty import (DEFAULT_SAMPLES, PlantFamily, UncertaintyBox,
                                                 worst_case, WorstCase)
+from hyperarm_sim.config.settings import PDGains
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.physics.stepper import VerletStepper
-from hyperarm_sim.settings import PDGains
 import numpy as np
 from scipy import optimize
 

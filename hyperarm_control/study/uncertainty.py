@@ -29,7 +29,7 @@ from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import rest_point
 from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.loop_spectrum import closed_loop_abscissa
-from hyperarm_sim.config import checked, parameters
+from hyperarm_sim.config.typed import checked, parameters
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.grid import Grid

@@ -85,6 +85,34 @@ class LoopStats:
         self.answered_count += 1
         return True
 
+    def latencies(self) -> 'LatencySnapshot':
+        """
+        Copy the latency histogram, up to its largest latency, for percentiles elsewhere.
+
+        The copy is cheap; the percentiles are not, so the node takes this under its loop
+        lock and computes them outside it.
+        """
+        used = min(self._max_ns // BIN_NS, BINS - 1) + 1
+        return LatencySnapshot(self._histogram[:used].copy(), self.answered_count,
+                               self._max_ns)
+
+    def percentiles_ms(self, *quantiles: float) -> list[float]:
+        """Latency percentiles [ms]: see :meth:`LatencySnapshot.percentiles_ms`."""
+        return self.latencies().percentiles_ms(*quantiles)
+
+    def max_ms(self) -> float:
+        """Largest latency [ms]."""
+        return self._max_ns * 1e-6 if self.answered_count else float('nan')
+
+
+@dataclass(frozen=True)
+class LatencySnapshot:
+    """The latency histogram of :class:`LoopStats` at one moment, up to its largest bin."""
+
+    histogram: np.ndarray
+    count: int
+    max_ns: int
+
     def percentiles_ms(self, *quantiles: float) -> list[float]:
         """
         Latency percentiles [ms] (nan before the first answer), to within BIN_NS / 2.
@@ -92,21 +120,16 @@ class LoopStats:
         Each is the centre of the bin holding the order statistic that numpy's default
         (linear) percentile would start from; one beyond the histogram is the maximum.
         """
-        count = self.answered_count
-        if not count:
+        if not self.count:
             return [float('nan')] * len(quantiles)
-        cumulative = np.cumsum(self._histogram)
+        cumulative = np.cumsum(self.histogram)
         out = []
         for q in quantiles:
-            rank = round(q / 100.0 * (count - 1))
+            rank = round(q / 100.0 * (self.count - 1))
             index = int(np.searchsorted(cumulative, rank + 1))
-            out.append(self._max_ns * 1e-6 if index >= BINS - 1
+            out.append(self.max_ns * 1e-6 if index >= BINS - 1
                        else (index + 0.5) * BIN_NS * 1e-6)
         return out
-
-    def max_ms(self) -> float:
-        """Largest latency [ms]."""
-        return self._max_ns * 1e-6 if self.answered_count else float('nan')
 
 
 def lost_between_answers(answered: np.ndarray) -> int:

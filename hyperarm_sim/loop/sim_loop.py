@@ -17,11 +17,11 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Any, Callable, Mapping, Protocol
 
-from hyperarm_sim.config import from_values, param, Settings
+from hyperarm_sim.config.settings import SECTION4_TAU_D, SimSettings, tau_limit_param
+from hyperarm_sim.config.typed import from_values, param, Settings
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.loop.loop_stats import LoopStats
+from hyperarm_sim.loop.loop_stats import LatencySnapshot, LoopStats
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
-from hyperarm_sim.settings import SECTION4_TAU_D, SimSettings, tau_limit_param
 
 MAX_CATCH_UP_S = 1.0
 """Free run steps at most this much simulated time in one deadline; more is dropped."""
@@ -29,11 +29,19 @@ MAX_CATCH_UP_S = 1.0
 START_POLL_NS = 10_000_000
 """How often the loop looks for its readers before the run starts [ns]."""
 
+WINDOW_NEAR = 0.5
+"""The watchdog warns that the recovery window nears once this fraction of it has passed."""
+
 DROP_LOG_NS = 1_000_000_000
 """At most one warning about dropped commands per this much time [ns]: a bad controller
 can send a thousand a second."""
 
 NS_PER_S = 1_000_000_000
+
+START_ON_FIRST_COMMAND, START_IMMEDIATELY = 'on_first_command', 'immediately'
+START_MODES = (START_ON_FIRST_COMMAND, START_IMMEDIATELY)
+STALE_HOLD, STALE_PAUSE = 'hold', 'pause'
+STALE_MODES = (STALE_HOLD, STALE_PAUSE)
 
 
 class SimOutputs(Protocol):
@@ -87,9 +95,19 @@ class LoopSettings(Settings):
     wait_for_all_readers: bool = param(False, 'hold the initial state, unpublished, until '
                                        'every topic the simulator publishes has a reader (a '
                                        'recorder), so that a bag begins with the first state')
-    start_on_answer: bool = param(False, 'free run: once the subscribers are there, offer the '
-                                  'initial state every 10 ms until a command answers it, and '
-                                  'start the clock only then')
+    start: str = param(START_ON_FIRST_COMMAND, 'free run: on_first_command offers the initial '
+                       'state every control period, and advances simulated time only once a '
+                       'command answers one; immediately steps from the first period under '
+                       'safe_moment, controller or not', choices=START_MODES)
+    stale_commands: str = param(STALE_HOLD, 'free run, while commands are stale: hold applies '
+                                'safe_moment and keeps stepping, as the arm would; pause stops '
+                                'simulated time until commands resume (for development, where a '
+                                'controller is restarted)', live=True, choices=STALE_MODES)
+    recovery_window: float = param(2.03, 'the longest open loop under safe_moment, from the '
+                                   "closed loop's rest point, after which the law still brings "
+                                   'the arm back [s] (`hyperarm certify`); the watchdog reports '
+                                   'against it; 0: unknown. The default is the default '
+                                   "preset's", at_least=0.0, finite=False)
     backbone_every: int = 1
     """Ticks between backbones."""
 
@@ -107,7 +125,7 @@ class LoopSettings(Settings):
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'LoopSettings':
-        """Build from schema values (:mod:`hyperarm_sim.params`)."""
+        """Build from schema values (:mod:`hyperarm_sim.config.params`)."""
         period = values['control_period']
         return from_values(cls, values, period_ns=round(period * 1e9),
                            backbone_every=max(1, round(values['backbone_period'] / period)))
@@ -163,6 +181,21 @@ class RunBooks:
     clamped: int = 0
     retries: int = 0
     drop_log_ns: int | None = None
+    open_loop_since: float | None = None
+    """Simulated time [s] from which the safe moment has been applied; None while a command is."""
+    window_warned: bool = False
+    """Whether this open loop has been reported as nearing the recovery window."""
+    window_exceeded: bool = False
+    """Whether this open loop has outlasted the recovery window."""
+    window_exceeded_events: int = 0
+    paused: bool = False
+    """Whether simulated time stands still because commands are stale (stale_commands pause)."""
+    idle_publishes: int = 0
+    """States offered again since the last step: before the start, or while paused."""
+
+    def open_loop_s(self) -> float:
+        """How long the safe moment has been applied, in simulated time [s]; 0 if it is not."""
+        return 0.0 if self.open_loop_since is None else self.state.t - self.open_loop_since
 
     @property
     def finished(self) -> bool:
@@ -213,6 +246,10 @@ class SimLoop:
         """Change the command timeout [s]; the node asks for the next deadline again."""
         self.settings = replace(self.settings, command_timeout=value)
 
+    def set_stale_commands(self, value: str) -> None:
+        """Change what free run does while commands are stale: 'hold' or 'pause'."""
+        self.settings = replace(self.settings, stale_commands=value)
+
     def set_stop_after(self, value: float) -> None:
         """
         Change the simulated time at which stepping stops [s]; 0 runs forever.
@@ -224,6 +261,10 @@ class SimLoop:
         run, stop = self.books, self.settings.stop_ticks
         if run.finished and (stop == 0 or stop > run.ticks):
             run.finished_ns = None
+
+    @property
+    def _starts_on_answer(self) -> bool:
+        return not self.settings.lockstep and self.settings.start == START_ON_FIRST_COMMAND
 
     @property
     def stamp_ns(self) -> int:
@@ -255,7 +296,7 @@ class SimLoop:
         answered = run.stats.answered(answered_stamp_ns, now_ns)
         run.command, run.command_ns = limited, now_ns
         if not run.started:
-            if answered and self.settings.start_on_answer and not self.settings.lockstep:
+            if answered and self._starts_on_answer:
                 self._start(now_ns)  # its reader now knows the writer: nothing is lost
         elif self.settings.lockstep and answered_stamp_ns == run.awaited_ns \
                 and not (run.diverged or run.finished) and not self._stopped(now_ns):
@@ -288,11 +329,13 @@ class SimLoop:
                 self._start(now_ns)
                 self._publish(now_ns)
                 return
-            if self.settings.start_on_answer:
-                # The writer sees a reader before the reader knows the writer, and a best
-                # effort state sent in between is lost: offer the initial state until a
-                # command answers it (on_command then starts the clock).
-                self._publish(now_ns)
+            if self._starts_on_answer:
+                # The arm is open-loop unstable: time must not run before a controller
+                # answers. And a writer sees a reader before the reader knows the writer, so
+                # a best-effort state sent in between is lost: offer the initial state every
+                # period until a command answers one (on_command then starts the clock).
+                run.poll_ns = now_ns + self.settings.period_ns
+                self._publish(now_ns, idle=True)
                 return
             self._start(now_ns)
         if self.settings.lockstep:
@@ -326,9 +369,44 @@ class SimLoop:
             return
         if self.settings.stop_ticks:
             due = min(due, self.settings.stop_ticks - run.ticks)
-        self._advance(due, self._moment(now_ns), now_ns)
+        moment = self._moment(now_ns)
+        if self._pause(run.watchdog_active and run.command is not None, now_ns):
+            run.start_ns += due * period  # simulated time stands still
+            self._publish(now_ns, idle=True)  # offered each period, for a controller's return
+            return
+        self._advance(due, moment, now_ns)
         if not run.diverged:
+            self._watch_window()
             self._publish(now_ns)
+
+    def _pause(self, stale: bool, now_ns: int) -> bool:
+        """With stale_commands 'pause', whether time stands still now; log each change."""
+        run = self.books
+        paused = stale and self.settings.stale_commands == STALE_PAUSE
+        if paused != run.paused:
+            run.paused = paused
+            self.outputs.log('warn' if paused else 'info', (
+                f'commands stale: simulated time paused at t = {run.state.t:.6g} s until '
+                'commands resume') if paused else
+                f'commands resumed: simulated time runs on from t = {run.state.t:.6g} s')
+        return paused
+
+    def _watch_window(self) -> None:
+        """Report an open loop that nears, then outlasts, the arm's recovery window."""
+        run, window = self.books, self.settings.recovery_window
+        if run.open_loop_since is None or not 0.0 < window < math.inf:
+            return
+        open_loop = run.open_loop_s()
+        if open_loop > window and not run.window_exceeded:
+            run.window_exceeded = True
+            run.window_exceeded_events += 1
+            self.outputs.log('error', f"commands stale for {open_loop:.3g} s, past the arm's "
+                             f'recovery window of {window:g} s: the law can probably no '
+                             'longer bring the arm back (call ~/reset to restart)')
+        elif open_loop > WINDOW_NEAR * window and not run.window_warned:
+            run.window_warned = True
+            self.outputs.log('warn', f"commands stale for {open_loop:.3g} s: the arm's "
+                             f'recovery window of {window:g} s nears')
 
     def _moment(self, now_ns: int) -> float:
         """Apply the watchdog: the latest command while fresh, else the safe moment."""
@@ -336,11 +414,14 @@ class SimLoop:
         stale = run.command is None or now_ns - run.command_ns > self.settings.timeout_ns
         if stale != run.watchdog_active:
             run.watchdog_active = stale
+            run.open_loop_since = run.state.t if stale else None
+            run.window_warned = run.window_exceeded = False
             if stale and run.command is not None:  # commands came, then stopped
                 run.watchdog_events += 1
-                self.outputs.log('warn', f'no fresh command for '
-                                 f'{self.settings.command_timeout:g} s: holding the safe '
-                                 f'moment {self._limit(self.settings.safe_moment):g} N m')
+                if self.settings.stale_commands == STALE_HOLD:  # pause logs its own line
+                    self.outputs.log('warn', f'no fresh command for '
+                                     f'{self.settings.command_timeout:g} s: holding the safe '
+                                     f'moment {self._limit(self.settings.safe_moment):g} N m')
         return self._limit(self.settings.safe_moment) if stale else run.command
 
     def _limit(self, tau: float) -> float:
@@ -369,15 +450,21 @@ class SimLoop:
                          f'control periods in {self._wall_s(now_ns):.3f} s wall')
         return True
 
-    def _publish(self, now_ns: int) -> None:
-        run = self.books
+    def _publish(self, now_ns: int, idle: bool = False) -> None:
+        """Send the state; ``idle``: the same state again, time standing still."""
+        run, every = self.books, self.settings.backbone_every
         stamp = self.stamp_ns
         run.awaited_ns, run.last_publish_ns = stamp, now_ns
         sent_ns = self.outputs.publish_state(stamp, run.state, run.applied)
         run.stats.published(stamp, now_ns if sent_ns is None else sent_ns)
-        if run.ticks >= run.next_backbone_tick:
-            every = self.settings.backbone_every
-            run.next_backbone_tick = (run.ticks // every + 1) * every
+        if idle:  # the backbone keeps its cadence, for a viewer that joins meanwhile
+            backbone = run.idle_publishes % every == 0
+            run.idle_publishes += 1
+        else:
+            backbone = run.ticks >= run.next_backbone_tick
+            run.idle_publishes = 0
+        if backbone:
+            run.next_backbone_tick = max(run.next_backbone_tick, (run.ticks // every + 1) * every)
             self.outputs.publish_backbone(stamp, run.state)
 
     # --- report --------------------------------------------------------------------------
@@ -389,27 +476,56 @@ class SimLoop:
 
     def diagnostics(self, now_ns: int) -> tuple[str, str, dict[str, str]]:
         """Level ('OK', 'WARN' or 'ERROR'), message and key values of the loop's status."""
-        run, settings, stats = self.books, self.settings, self.books.stats
-        t = run.state.t
+        return self.report(now_ns).diagnostics()
+
+    def report(self, now_ns: int) -> 'LoopReport':
+        """
+        Take the status of the loop, all but its latency percentiles.
+
+        Cheap: the node takes it under its loop lock, and the percentiles are computed from
+        the latency snapshot afterwards (:meth:`LoopReport.diagnostics`).
+        """
+        run, settings = self.books, self.settings
+        t, open_loop, window = run.state.t, run.open_loop_s(), settings.recovery_window
+        of_window = f' of the {window:g} s recovery window' if 0.0 < window < math.inf else ''
+        safe = f'{self._limit(settings.safe_moment):g} N m'
         if run.diverged:
             level, message = 'ERROR', f'diverged at t = {t:.4g} s; stepping stopped (call ' \
                 '~/reset)'
         elif run.finished:  # nothing is applied any more: the watchdog no longer matters
             level, message = 'OK', f'finished at t = {t:.6g} s'
+        elif not run.started:
+            level, message = 'OK', ('waiting for a controller: simulated time starts at the '
+                                    'first command that answers a state'
+                                    if self._connected() and self._starts_on_answer else
+                                    'waiting for the readers of its topics')
+        elif run.paused:
+            level, message = 'WARN', f'paused at t = {t:.6g} s: commands stale, simulated ' \
+                'time resumes with the next command'
+        elif run.window_exceeded and run.watchdog_active:
+            level, message = 'ERROR', f'watchdog: commands stale for {open_loop:.3g} s, past ' \
+                f'the {window:g} s recovery window: the arm is probably lost; holding {safe}'
         elif run.watchdog_active and not settings.lockstep:
-            level, message = 'WARN', f'watchdog: commands stale, holding safe moment ' \
-                f'{self._limit(settings.safe_moment):g} N m'
+            nearing = ', nearing it' if run.window_warned else ''
+            level, message = 'WARN', f'watchdog: commands stale for {open_loop:.3g} s' \
+                f'{of_window}{nearing}; holding safe moment {safe}'
         else:
             level, message = 'OK', 'running'
-        p50, p99 = stats.percentiles_ms(50, 99)
+        stats = run.stats
         values = {
             'mode': 'lockstep' if settings.lockstep else 'free_run',
+            'start': settings.start,
+            'stale_commands': settings.stale_commands,
             'sim_time_s': f'{t:.9g}',
             'ticks': str(run.ticks),
             'cfl_number': f'{self.stepper.cfl_number:.4f}',
             'applied_moment': f'{run.applied:.9g}',
             'watchdog_active': str(run.watchdog_active).lower(),
             'watchdog_events': str(run.watchdog_events),
+            'open_loop_s': f'{open_loop:.6g}',
+            'recovery_window_s': f'{window:g}' if window else 'unknown',
+            'recovery_window_exceeded': str(run.window_exceeded_events),
+            'paused': str(run.paused).lower(),
             'step_overruns': str(run.overruns),
             'dropped_commands': str(run.dropped),
             'clamped_commands': str(run.clamped),
@@ -417,10 +533,25 @@ class SimLoop:
             'lost_commands': str(stats.lost),
             'late_commands': str(stats.late),
             'lockstep_retries': str(run.retries),
-            'latency_p50_ms': f'{p50:.4f}',
-            'latency_p99_ms': f'{p99:.4f}',
-            'latency_max_ms': f'{stats.max_ms():.4f}',
             'diverged': str(run.diverged).lower(),
             'wall_s': f'{self._wall_s(now_ns):.6g}',
         }
-        return level, message, values
+        return LoopReport(level, message, values, stats.latencies())
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    """The loop's status at one moment, with its latencies still to be summarised."""
+
+    level: str
+    message: str
+    values: dict[str, str]
+    latencies: LatencySnapshot
+
+    def diagnostics(self) -> tuple[str, str, dict[str, str]]:
+        """Level, message and key values, the latency percentiles and maximum included."""
+        p50, p99 = self.latencies.percentiles_ms(50, 99)
+        worst = self.latencies.max_ns * 1e-6 if self.latencies.count else math.nan
+        values = dict(self.values, latency_p50_ms=f'{p50:.4f}', latency_p99_ms=f'{p99:.4f}',
+                      latency_max_ms=f'{worst:.4f}')
+        return self.level, self.message, values

@@ -6,14 +6,20 @@ from dataclasses import asdict, dataclass, replace
 import math
 from typing import ClassVar
 
-from hyperarm_sim.config import param, Settings
+from hyperarm_sim.config.typed import param, Settings
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.gravity import GRAVITY_MODELS
 
 
 @dataclass(frozen=True)
 class ArmParams(Settings):
-    """Constants of the planar continuum arm (SI units, per unit arc length where noted)."""
+    """
+    Constants of the planar continuum arm (SI units, per unit arc length where noted).
+
+    The defaults are the arm of the default preset, params/gravity.yaml: a node started without
+    a params file runs a closed loop that is certified stable (test_params.py checks that the
+    two agree). Section 4 of the paper is params/paper_section4.yaml.
+    """
 
     PREFIX: ClassVar[str] = 'arm.'
 
@@ -22,11 +28,11 @@ class ArmParams(Settings):
     bending_stiffness: float = param(1.5, 'bending stiffness EI [N m^2]', above=0.0)
     damping: float = param(0.5, 'equivalent damping b [N m s/rad per m]; Section 4 of the '
                            'paper uses -0.5, which feeds energy in')
-    elastic: float = param(15.0, 'elastic coefficient c [N m/rad per m]; destabilising when '
-                           '> 0')
-    rho_g: float = param(0.0, 'gravity load density rho g [N/m]; eta = rho_g l bounds h, '
+    elastic: float = param(3.375, 'elastic coefficient c [N m/rad per m]; destabilising when '
+                           '> 0 (Section 4 of the paper uses 15)')
+    rho_g: float = param(2.0, 'gravity load density rho g [N/m]; eta = rho_g l bounds h, '
                          '(2.4)', at_least=0.0)
-    gravity_model: str = param('none', "gravity model h(q): 'none', or 'sine' for "
+    gravity_model: str = param('sine', "gravity model h(q): 'none', or 'sine' for "
                                'h = rho_g (l - s) sin q', choices=tuple(sorted(GRAVITY_MODELS)))
 
     @property

@@ -1,24 +1,22 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
 """
-The control loop's own thread: a companion node, served on a thread of its own, for hot topics.
+The control loop's own thread, serving its owner node's hot subscriptions and deadlines.
 
 A node's executor waits on every entity of the node on each iteration (the parameter
 services alone are six) and converts each message to Python objects. The loop's
-subscriptions therefore live on a lean companion node (no parameter services, rosout or
-type-description service), taken raw (``raw=True``) on this thread, which also runs the
-loop's deadlines. The owner keeps parameters, services and slow timers, and owns the
-loop's publishers, so ``ros2 node info`` lists what it offers.
+subscriptions therefore belong to a callback group that executors never run
+(:class:`LoopCallbackGroup`): the owner's executor leaves them alone, and this thread takes
+them raw (``raw=True``) and runs the loop's deadlines. They stay the owner's own
+subscriptions, created by the owner with its namespace and remaps, so ``ros2 node info``
+and rqt_graph show them under the node whose logic uses them. The owner keeps parameters,
+services and slow timers.
 
-The companion ignores the process's global arguments (``use_global_arguments=False``): the
-``-r __node:=NAME`` that launch passes would otherwise give it the owner's name. Its topic
-names are resolved by the owner, so the owner's namespace and remaps still apply.
-
-Two ways serve the companion's subscriptions, chosen by ``HYPERARM_LOOP_WAIT``:
-``rcl`` (the default) waits on rcl's wait set directly (:mod:`hyperarm_sim.ros.rcl_wait`,
-the package's one use of rclpy internals); ``executor`` spins a SingleThreadedExecutor of
-its own, public API only. The default falls back to ``executor`` where the internals are
-missing.
+Two ways serve the loop's subscriptions, chosen by ``HYPERARM_LOOP_WAIT``: ``rcl`` (the
+default) waits on rcl's wait set directly (:mod:`hyperarm_sim.ros.rcl_wait`, the package's
+one use of rclpy internals); ``executor`` uses the public API only: the subscriptions join
+the owner's own executor, and this thread runs the deadlines alone. The default falls back
+to ``executor`` where the internals are missing.
 """
 
 import os
@@ -29,13 +27,13 @@ from typing import Callable
 from hyperarm_sim.interface import QosSpec
 from hyperarm_sim.ros import rcl_wait
 from hyperarm_sim.ros.node_support import lean_publisher, qos_profile
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.callback_groups import CallbackGroup, MutuallyExclusiveCallbackGroup
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
-from rclpy.type_description_service import START_TYPE_DESCRIPTION_SERVICE_PARAM
 
 RawHandler = Callable[[bytes, dict], None]
 """
@@ -50,11 +48,6 @@ WAIT_ENV = 'HYPERARM_LOOP_WAIT'
 WAYS = ('rcl', 'executor')
 
 
-def loop_node_name(owner: str) -> str:
-    """Name of the loop node of node ``owner``: hidden (leading '_') from ``ros2 node list``."""
-    return f'_{owner}_loop'
-
-
 def chosen_way() -> str:
     """Pick the way to serve the loop: ``HYPERARM_LOOP_WAIT``, else rcl's wait set."""
     way = os.environ.get(WAIT_ENV, '') or 'rcl'
@@ -63,39 +56,53 @@ def chosen_way() -> str:
     return way if way == 'executor' or rcl_wait.available() else 'executor'
 
 
-class _ExecutorWaiter:
-    """The public way: a SingleThreadedExecutor of the companion node alone."""
+class LoopCallbackGroup(CallbackGroup):
+    """The subscriptions and wake-up guard of a loop thread: no executor waits on them."""
 
-    def __init__(self, node: Node) -> None:
-        self._executor = SingleThreadedExecutor(context=node.context)
-        self._executor.add_node(node)
-        self.handled = 0
+    def can_execute(self, entity) -> bool:
+        """Refuse everything: the loop thread serves these entities itself."""
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        """Never begin: see :meth:`can_execute`."""
+        return False
+
+    def ending_execution(self, entity) -> None:
+        """Nothing to release."""
+
+
+class _DeadlineWaiter:
+    """The public way: the owner's executor takes the messages; this waits for deadlines."""
+
+    def __init__(self) -> None:
+        self._woken = threading.Event()
+
+    def wake(self) -> None:
+        self._woken.set()
 
     def serve(self, _subscriptions: list[Subscription], timeout_ns: int) -> None:
-        handled = self.handled
-        self._executor.spin_once(timeout_sec=None if timeout_ns < 0 else timeout_ns * 1e-9)
-        while self.handled != handled:  # hand over whatever else is ready, then return
-            handled = self.handled
-            self._executor.spin_once(timeout_sec=0.0)
+        self._woken.wait(None if timeout_ns < 0 else timeout_ns * 1e-9)
+        self._woken.clear()
 
     def close(self) -> None:
-        self._executor.shutdown(timeout_sec=0.0)
+        self._woken.set()
 
 
 class LoopThread:
-    """A lean companion node for the loop's subscriptions, and the thread that serves them."""
+    """The owner's hot subscriptions and deadlines, served on a thread of their own."""
 
     def __init__(self, owner: Node, way: str | None = None) -> None:
         self.owner = owner
         self.way = way or chosen_way()
-        self.node = Node(
-            loop_node_name(owner.get_name()), namespace=owner.get_namespace(),
-            context=owner.context, use_global_arguments=False,
-            start_parameter_services=False, enable_rosout=False,
-            parameter_overrides=[Parameter(START_TYPE_DESCRIPTION_SERVICE_PARAM, value=False)])
-        self._wake = self.node.create_guard_condition(lambda: None)
-        self._waiter = rcl_wait.RclWaiter(owner.context, self._wake) if self.way == 'rcl' \
-            else _ExecutorWaiter(self.node)
+        self.name = f'{owner.get_name()}_loop'
+        """The thread's name, as debuggers and ``py-spy`` show it."""
+        if self.way == 'rcl':
+            self._group: CallbackGroup = LoopCallbackGroup()
+            self._wake = owner.create_guard_condition(lambda: None, self._group)
+            self._waiter = rcl_wait.RclWaiter(owner.context, self._wake)
+        else:
+            self._group = MutuallyExclusiveCallbackGroup()  # the owner's executor serves it
+            self._waiter = _DeadlineWaiter()
         self._subscriptions: list[Subscription] = []
         self._thread: threading.Thread | None = None
         self._running = False
@@ -109,23 +116,38 @@ class LoopThread:
     def subscribe(self, msg_type, topic: str, qos: QosSpec | QoSProfile | int,
                   handler: RawHandler) -> Subscription:
         """
-        Subscribe ``handler`` to ``topic``, resolved by the owner; it gets raw CDR.
+        Subscribe the owner to ``topic`` for ``handler``, which gets raw CDR on this loop.
 
         May be called while the loop runs, from another thread: the loop serves the new
         subscription from its next wake-up.
         """
-        waiter = self._waiter
-
-        def counted(data: bytes, info: dict) -> None:
-            handler(data, info)
-            if isinstance(waiter, _ExecutorWaiter):
-                waiter.handled += 1
-        subscription = self.node.create_subscription(
-            msg_type, self.owner.resolve_topic_name(topic), counted, qos_profile(qos),
-            raw=True)
+        callback = handler if self.way == 'rcl' else self._on_executor(handler)
+        # No QoS-event handlers: an executor that waited on them beside the loop woke so often
+        # that it starved the loop thread (lockstep fell from 1000 to 80 steps/s).
+        subscription = self.owner.create_subscription(
+            msg_type, topic, callback, qos_profile(qos), callback_group=self._group,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), raw=True)
         self._subscriptions = self._subscriptions + [subscription]  # the loop reads a copy
-        self._wake.trigger()
+        self.wake()
         return subscription
+
+    def _on_executor(self, handler: RawHandler) -> RawHandler:
+        """Wrap a handler for the owner's executor: a failure ends the loop, as on the thread."""
+        def served(data: bytes, info: dict) -> None:
+            try:
+                handler(data, info)
+            except Exception as err:  # noqa: B902 - whatever it was, the process must not go on
+                self._fail(err)
+            self._waiter.wake()  # the message may have moved the next deadline
+        return served
+
+    def _fail(self, err: BaseException) -> None:
+        context = self.owner.context
+        if not self._running or not context.ok():
+            return  # stopping or shutting down: a wait or publish may fail on the way
+        self.failure = err
+        self.owner.get_logger().fatal(f'the control loop stopped: {type(err).__name__}: {err}')
+        context.try_shutdown()
 
     def start(self, next_deadline_ns: Callable[[], int | None] = lambda: None,
               on_deadline: Callable[[], None] | None = None) -> None:
@@ -139,24 +161,25 @@ class LoopThread:
         """
         self._running = True
         self._thread = threading.Thread(target=self._run, args=(next_deadline_ns, on_deadline),
-                                        name=self.node.get_name(), daemon=True)
+                                        name=self.name, daemon=True)
         self._thread.start()
 
     def wake(self) -> None:
         """Make the thread ask for its next deadline now (after a reset, say)."""
-        self._wake.trigger()
+        if self.way == 'rcl':
+            self._wake.trigger()
+        else:
+            self._waiter.wake()
 
     def stop(self) -> None:
-        """Stop the thread, then destroy the companion node."""
+        """Stop the thread and release the subscriptions; the owner destroys them."""
         self._running = False
         if self._thread is not None:
-            self._wake.trigger()
+            self.wake()
             self._thread.join(JOIN_TIMEOUT_S)
         self._waiter.close()
-        self.node.destroy_node()
 
     def _run(self, next_deadline_ns, on_deadline) -> None:
-        context = self.node.context
         try:
             while self._running:
                 due = next_deadline_ns()
@@ -167,9 +190,4 @@ class LoopThread:
         except ExternalShutdownException:
             return  # the context was shut down: SIGINT, SIGTERM or a failure elsewhere
         except Exception as err:  # noqa: B902 - whatever it was, the process must not go on
-            if not self._running or not context.ok():
-                return  # stopping or shutting down: a wait or publish may fail on the way
-            self.failure = err
-            self.owner.get_logger().fatal(
-                f'the control loop stopped: {type(err).__name__}: {err}')
-            context.try_shutdown()
+            self._fail(err)

@@ -9,9 +9,9 @@ from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from hyperarm_sim.config.params import coerce, Field, FIELDS, SCHEMA, SHARED
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import QosSpec
-from hyperarm_sim.params import coerce, Field, FIELDS, SCHEMA, SHARED
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.duration import Duration
@@ -165,12 +165,32 @@ def run_node(node_factory: Callable[[], Node], args=None) -> int:
     return 1 if loop is not None and loop.failure is not None else 0
 
 
+def publish_waiting(publisher, message, context) -> int:
+    """
+    Publish ``message``, again while a full reliable history refuses it; return the refusals.
+
+    A KEEP_ALL reliable writer waits for its slowest reliable reader: with Fast DDS a publish
+    on a full history fails after 100 ms (interface.LOCKSTEP_QOS), and the same message goes
+    again, so nothing is lost. A shutdown ends the wait.
+    """
+    refused = 0
+    while True:
+        try:
+            publisher.publish(message)
+            return refused
+        except RuntimeError:  # rclpy's RCLError: "Failed to publish"
+            if not context.ok():
+                raise
+            refused += 1
+
+
 def qos_profile(qos: QosSpec | QoSProfile | int) -> QoSProfile | int:
     """Build the rclpy profile of a contract QoS (:mod:`hyperarm_sim.interface`)."""
     if not isinstance(qos, QosSpec):
         return qos
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+        history=HistoryPolicy.KEEP_ALL if qos.keep_all else HistoryPolicy.KEEP_LAST,
+        depth=qos.depth,
         reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local
                     else DurabilityPolicy.VOLATILE))
@@ -189,17 +209,23 @@ def lean_publisher(node: Node, msg_type, topic: str, qos: QosSpec | QoSProfile |
                                      use_default_callbacks=False))
 
 
-def adapted_qos(offered: list[QoSProfile], depth: int = 1000) -> QoSProfile:
+def adapted_qos(offered: list[QoSProfile], depth: int = 1000, keep_all: bool = False
+                ) -> QoSProfile:
     """
     Return a reader QoS that matches every offered profile and loses nothing it need not.
 
     Reliable only if every writer is, transient-local likewise, as ``ros2 bag record``
-    adapts. The default depth holds about a second of the 1 kHz topics.
+    adapts (history does not affect matching, and discovery does not report a remote
+    writer's). The default depth holds about a second of the 1 kHz topics. With
+    ``keep_all`` the reader keeps every sample until it is taken (KEEP_ALL; Fast DDS bounds
+    it at 5000 untaken samples): a reader that falls behind then refuses new samples
+    instead of overwriting untaken ones, so a reliable KEEP_ALL writer waits for it (the
+    lockstep state and moment), and any other writer's own QoS decides what is lost.
     """
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
     latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

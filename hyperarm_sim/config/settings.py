@@ -3,7 +3,7 @@
 """
 A run's settings beside the arm's constants: grid, time stepping, shapes, gains and nodes.
 
-Frozen dataclasses whose fields are parameters (:mod:`hyperarm_sim.config`), ROS-free. The
+Frozen dataclasses whose fields are parameters (:mod:`hyperarm_sim.config.typed`), ROS-free. The
 controller's gains and desired shape are defined here, on the simulator's side, because the
 parameter schema that every node shares is generated from them; the law that uses them is
 :mod:`hyperarm_control.law.pd_law`. The simulator loop's own settings are
@@ -13,7 +13,7 @@ parameter schema that every node shares is generated from them; the law that use
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from hyperarm_sim.config import param, Settings
+from hyperarm_sim.config.typed import param, Settings
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from hyperarm_sim.physics.grid import Grid, MIN_NODES

@@ -6,8 +6,8 @@ Typed configuration: a parameter is a field of a frozen dataclass, declared with
 The field holds the parameter's default; its metadata (:class:`ParamSpec`) holds the doc with
 the unit in brackets, whether ``ros2 param set`` may change it, the descriptor's hard limits,
 the params-file sections when they are not its class's, and the rule that the class checks
-when it is built. :mod:`hyperarm_sim.params` generates the ROS parameter schema from these
-fields, and :mod:`hyperarm_sim.params_doc` generates docs/PARAMETERS.md, so each of those
+when it is built. :mod:`hyperarm_sim.config.params` generates the ROS parameter schema from these
+fields, and :mod:`hyperarm_sim.config.params_doc` generates docs/PARAMETERS.md, so each of those
 facts is written once, here in the dataclass.
 
 The parameter's dotted name is its class's ``PREFIX`` and the field name: ``arm.length``. A
@@ -48,7 +48,7 @@ class ParamSpec:
     high: float | None = None
     """Hard limits, inclusive, that the parameter descriptor enforces."""
     sections: tuple[str, ...] = ()
-    """Params-file sections, when not those of the field's class (see hyperarm_sim.params)."""
+    """Params-file sections, when not those of the field's class (see config.params)."""
     above: float | None = None
     """The value must be greater than this."""
     at_least: float | None = None
@@ -69,7 +69,7 @@ class ParamSpec:
         if self.above is not None:
             rule = f'> {self.above:g}' + ('' if self.finite else ' or .inf')
         elif self.at_least is not None:
-            rule = f'>= {self.at_least:g}'
+            rule = f'>= {self.at_least:g}' + ('' if self.finite else ' or .inf')
         else:
             rule = 'finite'
         return rule + ' or nan (unset)' if self.unset else ('' if rule == 'finite' else rule)
@@ -152,7 +152,11 @@ def checked(name: str, kind: type, spec: ParamSpec, value: Any) -> Any:
     if kind is float and not spec.finite:
         number = math.nan if isinstance(value, bool) or not isinstance(
             value, numbers.Real) else float(value)
-        if not number > (spec.above if spec.above is not None else -math.inf):
+        if spec.at_least is not None:
+            if not number >= spec.at_least:
+                raise ParameterError(name, f'must be >= {spec.at_least:g} (.inf for none)',
+                                     value)
+        elif not number > (spec.above if spec.above is not None else -math.inf):
             raise ParameterError(name, f'must be > {spec.above or 0.0:g} (.inf for none)', value)
         return number
     if kind is float:
@@ -191,7 +195,7 @@ class Settings:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Any:
-        """Build from schema values (:mod:`hyperarm_sim.params`)."""
+        """Build from schema values (:mod:`hyperarm_sim.config.params`)."""
         return from_values(cls, values)
 
     def __post_init__(self) -> None:

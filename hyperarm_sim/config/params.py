@@ -4,9 +4,9 @@
 Every hyperarm parameter: name, params-file section, type, default, limits and meaning.
 
 The schema is generated: each parameter is a field of a config dataclass (:data:`SOURCES`,
-declared with :func:`hyperarm_sim.config.param`), which holds its default, doc and unit,
+declared with :func:`.typed.param`), which holds its default, doc and unit,
 limits and rule. docs/PARAMETERS.md is generated from this schema by
-:mod:`hyperarm_sim.params_doc`.
+:mod:`hyperarm_sim.config.params_doc`.
 
 A preset is a ROS 2 params file: the arm constants sit in the ``/**:`` section that every
 node reads, the simulator's and controller's own settings in ``/**/hyperarm_sim:`` and
@@ -22,16 +22,18 @@ from pathlib import Path
 import sys
 from typing import Any, Iterable, Mapping
 
-from hyperarm_sim.config import checked, parameters, ParamSpec, unit_of
+from hyperarm_sim.config.settings import (DesiredShape, GridSettings, NodeSettings, PDGains,
+                                          SimSettings)
+from hyperarm_sim.config.typed import checked, parameters, ParamSpec, unit_of
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from hyperarm_sim.loop.sim_loop import LoopSettings
 from hyperarm_sim.physics.arm import ArmParams, PlantOverrides
-from hyperarm_sim.settings import (DesiredShape, GridSettings, NodeSettings, PDGains,
-                                   SimSettings)
 import yaml
 
 SHARED = '/**'
+DEFAULT_PRESET = 'gravity'
+"""The preset of `make demo`, the launch file and the schema's defaults (params/gravity.yaml)."""
 
 YAML_ERRORS = (yaml.YAMLError, ValueError, LookupError, AttributeError, TypeError,
                RecursionError)
@@ -274,7 +276,7 @@ def params_text(values: Mapping[str, Any]) -> str:
 
 def preset_dirs() -> list[Path]:
     """Where preset names are looked up: the source tree, then the install's share/."""
-    dirs = [Path(__file__).resolve().parents[1] / 'params',
+    dirs = [Path(__file__).resolve().parents[2] / 'params',
             Path(sys.prefix) / 'share' / 'hyperarm' / 'params']
     try:
         from ament_index_python.packages import get_package_share_directory

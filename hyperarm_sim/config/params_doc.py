@@ -3,7 +3,7 @@
 """
 Generate docs/PARAMETERS.md from the parameter schema, which comes from the config dataclasses.
 
-Run from the source tree: ``python3 -m hyperarm_sim.params_doc > docs/PARAMETERS.md``.
+Run from the source tree: ``python3 -m hyperarm_sim.config.params_doc > docs/PARAMETERS.md``.
 test/test_params.py fails when the file differs from what this writes.
 """
 
@@ -11,12 +11,12 @@ import math
 import sys
 from typing import Any
 
-from hyperarm_sim.config import parameters
+from hyperarm_sim.config.params import (defaults, Field, FIELDS, NODE_SECTIONS, params_text,
+                                        SCHEMA, section_key, SHARED, SOURCES)
+from hyperarm_sim.config.typed import parameters
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
-from hyperarm_sim.params import (defaults, Field, FIELDS, NODE_SECTIONS, params_text, SCHEMA,
-                                 section_key, SHARED, SOURCES)
 
-COMMAND = 'python3 -m hyperarm_sim.params_doc > docs/PARAMETERS.md'
+COMMAND = 'python3 -m hyperarm_sim.config.params_doc > docs/PARAMETERS.md'
 """How to regenerate the file, from the root of the source tree."""
 
 READERS = {SHARED: 'every node', SIM_NODE: 'the simulator', CONTROLLER_NODE: 'the controller'}
@@ -68,7 +68,7 @@ def render() -> str:
         '',
         'Every hyperarm parameter is a field of a frozen dataclass, which holds its default, '
         'its meaning and unit, its limits and whether it is live. The ROS parameter schema '
-        "(`hyperarm_sim.params.SCHEMA`), the nodes' parameter descriptors and this page are "
+        "(`config.params.SCHEMA`), the nodes' parameter descriptors and this page are "
         'generated from those fields.',
         '',
         'A params file has up to three sections. `/**` holds the arm constants that every node '
