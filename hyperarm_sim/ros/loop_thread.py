@@ -122,8 +122,8 @@ class LoopThread:
         subscription from its next wake-up.
         """
         callback = handler if self.way == 'rcl' else self._on_executor(handler)
-        # No QoS-event handlers: an executor that waited on them beside the loop woke so often
-        # that it starved the loop thread (lockstep fell from 1000 to 80 steps/s).
+        # No QoS-event handlers: the owner's executor, waiting on them beside the loop, woke
+        # so often that it starved the loop thread of the interpreter.
         subscription = self.owner.create_subscription(
             msg_type, topic, callback, qos_profile(qos), callback_group=self._group,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), raw=True)
