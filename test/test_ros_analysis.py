@@ -2,8 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The analysis node over DDS, with real nodes: a lockstep reset starts a new run."""
 
+from contextlib import contextmanager
 import json
 import time
+from typing import Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.closed_loop import run_closed_loop
@@ -47,6 +49,16 @@ def assert_offline(report: dict, preset: Preset) -> None:
     assert report['answered_states'] == report['states'] and report['lost_commands'] == 0
 
 
+@contextmanager
+def analysis_and_controller(domain: int) -> Iterator[tuple]:
+    """Start the analysis node and the controller; yield the analysis process and a probe."""
+    with node_process(domain, ANALYSIS, STABLE, params_file=str(STABLE)) as analysis, \
+            node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
+        p.spin_until(lambda: {'hyperarm_analysis', 'hyperarm_controller'}
+                     <= set(p.node.get_node_names()), 120, 'the analysis node and controller')
+        yield analysis, p
+
+
 def test_a_lockstep_reset_starts_a_new_run_in_the_analysis():
     """
     A run, k1 changed, ``~/reset``, a second run: the report is the second run's alone.
@@ -55,10 +67,7 @@ def test_a_lockstep_reset_starts_a_new_run_in_the_analysis():
     with the first's, and the report would be the first run's.
     """
     domain = new_domain()
-    with node_process(domain, ANALYSIS, STABLE, params_file=str(STABLE)) as analysis, \
-            node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
-        p.spin_until(lambda: {'hyperarm_analysis', 'hyperarm_controller'}
-                     <= set(p.node.get_node_names()), 120, 'the analysis node and controller')
+    with analysis_and_controller(domain) as (analysis, p):
         diagnostics = p.record(DiagnosticArray, '/diagnostics')
 
         def finished() -> bool:
@@ -96,10 +105,7 @@ def test_a_lockstep_reset_starts_a_new_run_in_the_analysis():
 def test_a_free_run_reset_starts_a_new_run_from_the_initial_state_offered_again():
     """In free run the stamp is the clock: the reset shows as the initial state coming back."""
     domain = new_domain()
-    with node_process(domain, ANALYSIS, STABLE, params_file=str(STABLE)) as analysis, \
-            node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
-        p.spin_until(lambda: {'hyperarm_analysis', 'hyperarm_controller'}
-                     <= set(p.node.get_node_names()), 120, 'the analysis node and controller')
+    with analysis_and_controller(domain) as (analysis, p):
         diagnostics = p.record(DiagnosticArray, '/diagnostics')
 
         def answered() -> int:

@@ -33,7 +33,7 @@ import heapq
 import os
 from pathlib import Path
 import struct
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
@@ -260,6 +260,22 @@ class BagWriter:
         self._writer.flush()
         os.fsync(self._stream.fileno())
         self._write_metadata_file()
+
+    def recorder_record(self, gap_total: int, gaps: Mapping[str, int]) -> dict[str, str]:
+        """Return the recorder's own record: sequence gaps, late messages, counts, repeats."""
+        repeats = self.repeats
+        return {'sequence_gaps': str(gap_total), 'late_messages': str(self.late_messages),
+                DROPPED_REPEATS: str(sum(repeats.values())),
+                **{f'gaps:{name}': str(n) for name, n in gaps.items()},
+                **{f'count:{name}': str(t.count) for name, t in self.topics.items()},
+                **{f'{DROPPED_REPEATS}:{name}': str(n) for name, n in repeats.items()}}
+
+    def written_line(self, gap_total: int) -> str:
+        """One line on what the closed bag holds, for the recorder's last log line."""
+        dropped = ', '.join(f'{name} {n}' for name, n in self.repeats.items() if n) or 'none'
+        return (f'wrote {self.message_count} messages on {len(self.topics)} topics to '
+                f'{self.directory} ({gap_total} lost before the recorder; repeats kept once: '
+                f'{dropped})')
 
     def close(self) -> None:
         """Finalise the MCAP file (summary, statistics, rosbag2 record) and metadata.yaml."""

@@ -11,16 +11,12 @@ once over their parameter services and stored in the bag, and /parameter_events 
 so a bag describes its own run. Chunks are flushed every ``flush_period``; SIGINT or SIGTERM
 finalise the bag. The bag format itself is :mod:`hyperarm_control.records.bag_writer` (ROS-free).
 
-The recorded topics are served by a loop thread of their own
-(:mod:`hyperarm_sim.ros.loop_thread`), raw: through the node's executor, a lockstep run of
-2000 states/s with its commands, moments and clock outran the recorder by more than the
-simulator's 1000-state history. The bag writer puts the messages in log-time order.
-Discovery, parameter clients and the flush timer stay on the executor; a lock keeps them
-and the loop off the bag at the same time.
-
-Every subscription keeps all, so the lockstep simulator's keep-all writers wait for a
-recorder that falls behind (backpressure). A lockstep state sent again byte for byte is kept
-once and counted (``drop_repeats``); docs/RECORDS.md gives both rules and their reasons.
+The recorded topics are taken raw by the node's loop thread
+(:mod:`hyperarm_sim.ros.loop_thread`), which keeps up with a lockstep run where the executor
+did not; discovery, parameter clients and the flush timer stay on the executor, and a lock
+keeps both off the bag. Every subscription keeps all, so lockstep's keep-all writers wait
+for a recorder that falls behind; a state sent again byte for byte is kept once and counted
+(``drop_repeats``). docs/RECORDS.md gives the rules and their reasons.
 """
 
 from datetime import datetime
@@ -28,8 +24,7 @@ import sys
 import threading
 from typing import Any
 
-from hyperarm_control.records.bag_writer import (BagWriteError, BagWriter, DROPPED_REPEATS,
-                                                 stamps_itself)
+from hyperarm_control.records.bag_writer import BagWriteError, BagWriter, stamps_itself
 from hyperarm_control.records.sequence_gaps import SequenceGaps
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (CONTROLLER_NODE, join_namespace, RECORDED_TOPICS,
@@ -60,12 +55,11 @@ class RecorderNode(Node):
         nodes = self._declare('parameter_nodes', DEFAULT_PARAMETER_NODES,
                               'nodes whose parameters are stored; relative names resolve in '
                               'this namespace')
-        flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes; a '
-                                     'kill -9 loses at most this much')
+        flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes '
+                                     '(what a kill -9 loses at most)')
         self.drop_repeats: bool = self._declare(
-            'drop_repeats', True, 'keep one copy of a message sent again: on a single-writer '
-            'topic of a stamped type, a message equal byte for byte to the one before it is '
-            'counted (metadata.yaml custom_data) and not written')
+            'drop_repeats', True, 'keep one copy of a stamped message sent again byte for byte '
+            'by the one writer of its topic; count the rest (metadata.yaml custom_data)')
         if not (flush_period > 0.0):
             raise ParameterError('flush_period', 'must be > 0', flush_period)
         if not topics or not all(isinstance(t, str) and t for t in topics):
@@ -73,22 +67,19 @@ class RecorderNode(Node):
         try:
             self.topics: list[str] = [self.resolve_topic_name(t) for t in topics]
         except Exception as err:  # noqa: B902 - rclpy raises rcl's own errors for bad names
-            raise ParameterError('topics', f'holds an invalid topic name ({err})', topics
-                                 ) from None
-        self.parameter_nodes: list[str] = [join_namespace(self.get_namespace(), n)
-                                           for n in nodes]
+            raise ParameterError('topics', f'holds an invalid topic name ({err})',
+                                 topics) from None
+        self.parameter_nodes = [join_namespace(self.get_namespace(), n) for n in nodes]
         try:
             self.bag = BagWriter(output)
         except (BagWriteError, OSError) as err:
             raise ParameterError('output', str(err), output) from None
-
         self._bag_lock = threading.Lock()
         self.loop = LoopThread(self)
         self._readers: dict[str, Any] = {}
         self.sequence_gaps = SequenceGaps()
         self._asked: set[str] = set()
-        self._repeating: set[str] = set()
-        """Topics with a repeat dropped, each logged once."""
+        self._repeating: set[str] = set()  # topics with a repeat dropped, each logged once
         self._parameter_clients: dict[str, tuple] = {}
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.create_timer(flush_period, self._flush)
@@ -192,20 +183,11 @@ class RecorderNode(Node):
         """Stop the loop, then finalise the bag: summary, statistics, metadata.yaml."""
         self.loop.stop()
         if not self.bag.closed:
-            repeats = self.bag.repeats
-            self.bag.add_metadata('hyperarm/recorder', {
-                'sequence_gaps': str(self.sequence_gaps.total),
-                'late_messages': str(self.bag.late_messages),
-                DROPPED_REPEATS: str(sum(repeats.values())),
-                **{f'gaps:{name}': str(n) for name, n in self.sequence_gaps.gaps.items()},
-                **{f'count:{name}': str(t.count) for name, t in self.bag.topics.items()},
-                **{f'{DROPPED_REPEATS}:{name}': str(n) for name, n in repeats.items()}})
+            self.bag.add_metadata('hyperarm/recorder', self.bag.recorder_record(
+                self.sequence_gaps.total, self.sequence_gaps.gaps))
             self.bag.close()
-            dropped = ', '.join(f'{name} {n}' for name, n in repeats.items() if n) or 'none'
-            print(f'{self.NODE_NAME}: wrote {self.bag.message_count} messages on '
-                  f'{len(self.bag.topics)} topics to {self.bag.directory} '
-                  f'({self.sequence_gaps.total} lost before the recorder; repeats kept once: '
-                  f'{dropped})', file=sys.stderr)
+            print(f'{self.NODE_NAME}: {self.bag.written_line(self.sequence_gaps.total)}',
+                  file=sys.stderr)
         super().destroy_node()
 
 
