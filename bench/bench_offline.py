@@ -9,11 +9,16 @@ tolerance is the loosest on a ladder whose error in the shape q at the end, agai
 reference at rtol 1e-12 (continuous-time feedback), is no larger than the Verlet stepper's
 (whose moment is held over each 1 ms step, as the ROS loop holds it).
 
-    .venv/bin/python bench/bench_offline.py [--preset stable] [--duration 60] [--json]
+Each preset is measured in the same run, its repeats interleaved with the others', so the
+cost of one against another (``cost_ratio``, the first preset over each other) is a ratio
+within one run: the default preset `gravity` against the gravity-free `stable`.
+
+    .venv/bin/python bench/bench_offline.py [--presets gravity stable] [--duration 60] [--json]
 """
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
@@ -25,13 +30,19 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
-def real_time_factor(preset: Preset, duration: float, repeats: int) -> dict:
-    run_closed_loop(preset, 1.0, progress=False)  # compile and warm caches
-    walls = [run_closed_loop(preset, duration, progress=False).result.wall_s
-             for _ in range(repeats)]
-    return {'duration_s': duration, 'repeats': repeats, 'median_wall_s': statistics.median(walls),
-            'real_time_factor': duration / statistics.median(walls),
-            'best_real_time_factor': duration / min(walls)}
+def real_time_factors(presets: dict[str, Preset], duration: float, repeats: int) -> dict:
+    """Time ``repeats`` closed-loop runs of each preset, one of each in turn."""
+    for preset in presets.values():
+        run_closed_loop(preset, 1.0, progress=False)  # compile and warm caches
+    walls: dict[str, list[float]] = {name: [] for name in presets}
+    for _ in range(repeats):
+        for name, preset in presets.items():
+            walls[name].append(run_closed_loop(preset, duration, progress=False).result.wall_s)
+    return {name: {'duration_s': duration, 'repeats': repeats,
+                   'median_wall_s': statistics.median(w),
+                   'real_time_factor': duration / statistics.median(w),
+                   'best_real_time_factor': duration / min(w)}
+            for name, w in walls.items()}
 
 
 def verlet_final(preset: Preset, duration: float) -> tuple[np.ndarray, float]:
@@ -80,37 +91,47 @@ def rk45_ratio(preset: Preset, duration: float) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--preset', default='stable')
+    parser.add_argument('--presets', nargs='+', default=['gravity', 'stable'],
+                        help='the first is the one the others are compared with')
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--repeats', type=int, default=15)
     parser.add_argument('--rk45-duration', type=float, default=10.0)
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
-    preset = Preset.load(args.preset)
-    report = {
-        **machine(), 'python': platform.python_version(), 'preset': args.preset,
-        'nodes': preset.grid.nodes,
-        'dt': preset.sim.dt, 'control_period': preset.sim.control_period,
-        'offline': real_time_factor(preset, args.duration, args.repeats),
-        'versus_rk45': rk45_ratio(preset, args.rk45_duration),
-    }
+    presets = {name: Preset.load(name) for name in args.presets}
+    report = {**machine(), 'python': platform.python_version(), 'presets': args.presets}
+    offline = real_time_factors(presets, args.duration, args.repeats)
+    report['runs'] = {
+        name: {'preset': name, 'nodes': preset.grid.nodes, 'dt': preset.sim.dt,
+               'control_period': preset.sim.control_period, 'offline': offline[name],
+               'versus_rk45': rk45_ratio(preset, args.rk45_duration)}
+        for name, preset in presets.items()}
+    first = args.presets[0]
+    report['cost_ratio'] = {
+        f'{first}/{other}': offline[first]['median_wall_s'] / offline[other]['median_wall_s']
+        for other in args.presets[1:]}
+    report['load_average_1min_after'] = round(os.getloadavg()[0], 2)
     if args.json:
         print(json.dumps(report, indent=2))
         return
-    off, rk = report['offline'], report['versus_rk45']
-    print(f"{report['date']}  {report['machine']}  Python {report['python']}")
-    print(f"preset {args.preset}: {report['nodes']} nodes, dt {report['dt']} s, PD law every "
-          f"{report['control_period']} s")
-    print(f"offline closed loop, {off['duration_s']:g} s x {off['repeats']}: median "
-          f"{off['median_wall_s'] * 1e3:.2f} ms wall -> {off['real_time_factor']:.0f}x real time "
-          f"(best {off['best_real_time_factor']:.0f}x)")
-    if rk['rk45']:
-        print(f"vs RK45 over {rk['duration_s']:g} s: Verlet error {rk['verlet_error']:.2e} in "
-              f"{rk['verlet_wall_s'] * 1e3:.2f} ms; RK45 rtol {rk['rk45']['rtol']:g} error "
-              f"{rk['rk45']['error']:.2e} in {rk['rk45']['wall_s'] * 1e3:.0f} ms "
-              f"({rk['rk45']['nfev']} evaluations) -> {rk['speedup_vs_rk45']:.0f}x faster")
-    else:
-        print('RK45 did not reach the Verlet accuracy on the tolerance ladder')
+    print(f"{report['date']}  {report['machine']}  Python {report['python']}  load average "
+          f"{report['load_average_1min']} before, {report['load_average_1min_after']} after")
+    for name, run in report['runs'].items():
+        off, rk = run['offline'], run['versus_rk45']
+        print(f"preset {name}: {run['nodes']} nodes, dt {run['dt']} s, PD law every "
+              f"{run['control_period']} s")
+        print(f"  offline closed loop, {off['duration_s']:g} s x {off['repeats']}: median "
+              f"{off['median_wall_s'] * 1e3:.2f} ms wall -> {off['real_time_factor']:.0f}x real "
+              f"time (best {off['best_real_time_factor']:.0f}x)")
+        if rk['rk45']:
+            print(f"  vs RK45 over {rk['duration_s']:g} s: Verlet error {rk['verlet_error']:.2e}"
+                  f" in {rk['verlet_wall_s'] * 1e3:.2f} ms; RK45 rtol {rk['rk45']['rtol']:g} "
+                  f"error {rk['rk45']['error']:.2e} in {rk['rk45']['wall_s'] * 1e3:.0f} ms "
+                  f"({rk['rk45']['nfev']} evaluations) -> {rk['speedup_vs_rk45']:.0f}x faster")
+        else:
+            print('  RK45 did not reach the Verlet accuracy on the tolerance ladder')
+    for pair, ratio in report['cost_ratio'].items():
+        print(f'cost {pair} (median wall, same run): {ratio:.2f}')
 
 
 if __name__ == '__main__':

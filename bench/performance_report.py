@@ -15,8 +15,9 @@ import json
 from pathlib import Path
 import sys
 
-GOALS = {'p99_over_floor': 1.25, 'steps_per_s': 1500, 'read_bag_states_per_s': 100_000}
-"""The goals of issue 9, as ratios or rates within one run."""
+GOALS = {'p99_over_floor': 1.25, 'steps_per_s': 1500, 'read_bag_states_per_s': 100_000,
+         'offline_cost_ratio': 1.5, 'offline_real_time': 3000}
+"""The goals of issues 9 and 16, as ratios or rates within one run."""
 
 
 def verdict(met: bool) -> str:
@@ -24,18 +25,40 @@ def verdict(met: bool) -> str:
 
 
 def offline_section(r: dict) -> list[str]:
-    off, rk = r['offline'], r['versus_rk45']
+    runs = r['runs'] if 'runs' in r else {r['preset']: r}  # one preset, as before issue 16
+    first = next(iter(runs.values()))
     lines = ['## Offline stepping (`bench/bench_offline.py`)', '',
-             f'Preset {r["preset"]}, {r["nodes"]} nodes, dt {r["dt"]} s, the PD law every '
-             f'{r["control_period"]} s, one core, Python {r["python"]}.', '',
-             f'- closed loop, {off["duration_s"]:g} s simulated x {off["repeats"]}: median '
-             f'{off["median_wall_s"] * 1e3:.1f} ms wall, **{off["real_time_factor"]:.0f}x real '
-             f'time** (best {off["best_real_time_factor"]:.0f}x)']
-    if rk.get('rk45'):
-        lines.append(f'- against scipy RK45 at matched accuracy over {rk["duration_s"]:g} s: '
-                     f'Verlet error {rk["verlet_error"]:.2e} in {rk["verlet_wall_s"] * 1e3:.1f} '
-                     f'ms; RK45 (rtol {rk["rk45"]["rtol"]:g}) {rk["rk45"]["error"]:.2e} in '
-                     f'{rk["rk45"]["wall_s"] * 1e3:.0f} ms: **{rk["speedup_vs_rk45"]:.0f}x**')
+             f'{first["nodes"]} nodes, dt {first["dt"]} s, the PD law every '
+             f'{first["control_period"]} s, one core, Python {r["python"]}; the runs of the '
+             'presets take turns, so they share the load of the machine. Load average '
+             f'{r.get("load_average_1min", "?")} before, {r.get("load_average_1min_after", "?")}'
+             ' after.', '',
+             '| preset | closed loop | median wall [ms] | real time | best | against RK45 at '
+             'matched accuracy |',
+             '|---|---|---|---|---|---|']
+    for name, run in runs.items():
+        off, rk = run['offline'], run['versus_rk45']
+        versus = 'RK45 did not reach the Verlet accuracy'
+        if rk.get('rk45'):
+            versus = (f'Verlet error {rk["verlet_error"]:.2e} in {rk["verlet_wall_s"] * 1e3:.1f} '
+                      f'ms; RK45 (rtol {rk["rk45"]["rtol"]:g}) {rk["rk45"]["error"]:.2e} in '
+                      f'{rk["rk45"]["wall_s"] * 1e3:.0f} ms over {rk["duration_s"]:g} s: '
+                      f'**{rk["speedup_vs_rk45"]:.0f}x**')
+        lines.append(f'| {name} | {off["duration_s"]:g} s x {off["repeats"]} | '
+                     f'{off["median_wall_s"] * 1e3:.1f} | **{off["real_time_factor"]:.0f}x** | '
+                     f'{off["best_real_time_factor"]:.0f}x | {versus} |')
+    lines.append('')
+    ratios = r.get('cost_ratio', {})
+    if ratios:
+        lines.append('Goals of issue 16, for the default preset:')
+    for pair, ratio in ratios.items():
+        lines.append(f'- cost {pair} (median wall) at most {GOALS["offline_cost_ratio"]}: '
+                     f'{ratio:.2f}, {verdict(ratio <= GOALS["offline_cost_ratio"])}')
+    default = runs.get('gravity')
+    if ratios and default is not None:
+        rate = default['offline']['real_time_factor']
+        lines.append(f'- gravity at least {GOALS["offline_real_time"]}x real time: {rate:.0f}x, '
+                     f'{verdict(rate >= GOALS["offline_real_time"])}')
     return lines + ['']
 
 

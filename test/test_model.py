@@ -194,3 +194,23 @@ def test_blow_up_stops_before_non_finite_values():
     step = VerletStepper(model, 1e-3).advance(state, 1_000_000)
     assert step.diverged and step.ticks < 1_000_000
     assert np.isfinite(state.q).all() and np.isfinite(state.v).all()
+
+
+def test_a_step_does_not_depend_on_where_the_state_arrays_lie():
+    """The stepper works on copies of its own, so placement changes neither bits nor objects."""
+    model = ArmModel.build(ArmParams(damping=0.3, elastic=2.0, rho_g=1.1, gravity_model='sine'),
+                           33)
+    stepper = VerletStepper(model, 0.5 * model.cfl_limit)
+    feedback = LinearFeedback(-1.0, np.linspace(0.0, 2.0, 33), np.linspace(0.0, 0.5, 33))
+    q0 = 0.4 * np.cos(np.linspace(0.0, 3.0, 33))
+    finals = []
+    for offset in range(8):  # every position within a 64-byte cache line
+        buffers = np.zeros((2, 33 + 8))
+        state = ArmState(q0, np.zeros(33))
+        state.q, state.v = buffers[0, offset:offset + 33], buffers[1, offset:offset + 33]
+        state.q[:] = q0
+        arrays = (state.q, state.v)
+        stepper.advance(state, 300, 2, feedback)
+        assert state.q is arrays[0] and state.v is arrays[1]
+        finals.append(np.concatenate([state.q, state.v]))
+    assert all(np.array_equal(final, finals[0]) for final in finals)

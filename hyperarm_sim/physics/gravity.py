@@ -8,22 +8,32 @@ evaluates the load inside its compiled loop. A new model registers a builder in
 ``GRAVITY_MODELS``; a new functional form f adds one branch to ``gravity_load`` and
 ``gravity_slope`` (numba cannot cache kernels that take functions as arguments, and an
 uncached kernel costs seconds of compilation in every process).
+
+The stepper evaluates the sine load as ``FAST_SINE``: the same h with the vectorised sine of
+:mod:`hyperarm_sim.physics.fast_sine`, within its ERROR_ULP ulp of libm's. Everything else
+(``GravityModel.load``, the Jacobians, the equilibria) uses libm's ``SINE``.
 """
 
 from dataclasses import dataclass
 import math
 from typing import Callable
 
+from hyperarm_sim.physics.fast_sine import scaled_sine
 import numba
 import numpy as np
 
 NONE = 0
 SINE = 1
+FAST_SINE = 2
+"""SINE with the vectorised sine: the form the stepper steps."""
 
 
 @numba.njit(cache=True)
 def gravity_load(kind, q, profile, out):
     """h_i into ``out``; ``kind`` selects the functional form (a compiled branch)."""
+    if kind == FAST_SINE:
+        scaled_sine(q, profile, out)
+        return
     for i in range(q.shape[0]):
         if kind == SINE:
             out[i] = profile[i] * math.sin(q[i])
@@ -35,7 +45,7 @@ def gravity_load(kind, q, profile, out):
 def gravity_slope(kind, q, profile, out):
     """dh_i/dq_i into ``out``."""
     for i in range(q.shape[0]):
-        if kind == SINE:
+        if kind == SINE or kind == FAST_SINE:
             out[i] = profile[i] * math.cos(q[i])
         else:
             out[i] = 0.0
@@ -75,6 +85,11 @@ def no_gravity(rho_g: float, length: float, s: np.ndarray) -> GravityModel:
 def sine_gravity(rho_g: float, length: float, s: np.ndarray) -> GravityModel:
     """Build h = rho_g (l - s) sin q: the weight beyond s, slope measured from vertical."""
     return GravityModel('sine', rho_g * length, rho_g * (length - s), SINE)
+
+
+def stepping_kind(kind: int) -> int:
+    """Return the form of ``kind`` that the stepper evaluates: FAST_SINE for SINE."""
+    return FAST_SINE if kind == SINE else kind
 
 
 GravityBuilder = Callable[[float, float, np.ndarray], GravityModel]

@@ -17,12 +17,17 @@ from hyperarm_sim.physics.gravity import gravity_load, GRAVITY_MODELS, GravityMo
 from hyperarm_sim.physics.grid import Grid
 import numba
 import numpy as np
-from scipy import optimize
 
 
 @numba.njit(cache=True)
 def free_acceleration(q, laplacian, elastic, inv_inertia, gravity_kind, profile, h, out):
-    """(EI L q + c q - h(q)) / I_rho into ``out``: everything but damping and the tendon."""
+    """
+    (EI L q + c q - h(q)) / I_rho into ``out``: everything but damping and the tendon.
+
+    h is the form ``gravity_kind`` names: the model's own, or gravity.FAST_SINE when the
+    stepper calls this (numba caches this kernel with gravity_load compiled in, keyed to this
+    file alone, so a new form there needs this file's cache rebuilt).
+    """
     gravity_load(gravity_kind, q, profile, h)
     last = q.shape[0] - 1
     out[0] = (2.0 * laplacian * (q[1] - q[0]) + elastic * q[0] - h[0]) * inv_inertia
@@ -133,6 +138,9 @@ class ArmModel:
         q0 = np.zeros(self.nodes) if guess is None else np.asarray(guess, dtype=float)
         if self.gravity.name == 'none':  # affine: one linear solve
             return np.linalg.solve(jacobian(q0), -residual(np.zeros(self.nodes)))
+        # Imported here: scipy.optimize costs every process a third of a second at start,
+        # and the simulator never solves for a rest point.
+        from scipy import optimize
         solution = optimize.root(residual, q0, jac=jacobian, method='hybr')
         # hybr reports 'not making good progress' once its steps reach round-off, as they do
         # at once when the load is nearly affine (rho_g -> 0): judge by the residual too.

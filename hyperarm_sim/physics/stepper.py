@@ -12,6 +12,9 @@ With b = 0 the scheme is time-reversible and second order.
 
 The moment is held for one control period ("tick") of ``steps_per_tick`` steps, as a
 digital controller's zero-order hold would, and the law is evaluated in the compiled loop.
+
+A sine load is stepped with the vectorised sine of :mod:`hyperarm_sim.physics.fast_sine`
+(within its ERROR_ULP ulp of libm's); ``exact_load=True`` steps libm's, the reference.
 """
 
 from dataclasses import dataclass, field
@@ -19,8 +22,9 @@ import math
 from typing import Protocol
 
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.physics.fast_sine import core_excess, scaled_sine_checked
 from hyperarm_sim.physics.feedback import FASTMATH, feedback_moment, LinearFeedback
-from hyperarm_sim.physics.gravity import gravity_load
+from hyperarm_sim.physics.gravity import FAST_SINE, gravity_load, stepping_kind
 from hyperarm_sim.physics.model import ArmModel, free_acceleration
 import numba
 import numpy as np
@@ -104,6 +108,26 @@ class Stepper(Protocol):
         """Advance ``state`` in place by ``ticks`` control periods."""
 
 
+@numba.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _closing_kick(q, v, acc, h, loaded, half_lap, half_elastic, half_load, inv_half, implicit):
+    """Set acc to free_acceleration(q), with the load h if ``loaded``; give v its second kick."""
+    # half * acc[i], with acc = free_acceleration(q): the Laplacian written out
+    last = q.shape[0] - 1
+    for i in range(1, last):
+        half_acc = half_lap * (q[i - 1] - 2.0 * q[i] + q[i + 1]) + half_elastic * q[i]
+        if loaded:
+            half_acc -= half_load * h[i]
+        acc[i] = half_acc * inv_half
+        v[i] = (v[i] + half_acc) * implicit
+    for i in (0, last):
+        other = 1 if i == 0 else last - 1
+        half_acc = 2.0 * half_lap * (q[other] - q[i]) + half_elastic * q[i]
+        if loaded:
+            half_acc -= half_load * h[i]
+        acc[i] = half_acc * inv_half
+        v[i] = (v[i] + half_acc) * implicit
+
+
 @numba.njit(cache=True, fastmath=FASTMATH)
 def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inertia, kind,
          profile, tendon_gain, damping_rate, offset, gain_q, gain_v, limit, bound,
@@ -135,24 +159,26 @@ def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inerti
             for i in range(n):
                 v[i] = explicit * v[i] + half * acc[i]
             v[last] += kick
-            for i in range(n):
-                q[i] += dt * v[i]
-            if kind != 0:
-                gravity_load(kind, q, profile, h)
-            # half * acc[i], with acc = free_acceleration(q): the Laplacian written out
-            for i in range(1, last):
-                half_acc = half_lap * (q[i - 1] - 2.0 * q[i] + q[i + 1]) + half_elastic * q[i]
+            if kind == FAST_SINE:
+                # The sine's range check rides on the drift, which streams q anyway.
+                beyond = 0.0
+                for i in range(n):
+                    q[i] += dt * v[i]
+                    beyond += core_excess(q[i])
+                scaled_sine_checked(q, profile, h, beyond)
+            else:
+                for i in range(n):
+                    q[i] += dt * v[i]
                 if kind != 0:
-                    half_acc -= half_load * h[i]
-                acc[i] = half_acc * inv_half
-                v[i] = (v[i] + half_acc) * implicit
-            for i in (0, last):
-                other = 1 if i == 0 else last - 1
-                half_acc = 2.0 * half_lap * (q[other] - q[i]) + half_elastic * q[i]
-                if kind != 0:
-                    half_acc -= half_load * h[i]
-                acc[i] = half_acc * inv_half
-                v[i] = (v[i] + half_acc) * implicit
+                    gravity_load(kind, q, profile, h)
+            # Literal flags: each call inlines to a loop without the branch; a branch on kind
+            # inside the loop would cost every node of every step.
+            if kind == 0:
+                _closing_kick(q, v, acc, h, False, half_lap, half_elastic, half_load, inv_half,
+                              implicit)
+            else:
+                _closing_kick(q, v, acc, h, True, half_lap, half_elastic, half_load, inv_half,
+                              implicit)
             v[last] += kick * implicit
         # A sum of squares vectorises (a running max does not) and still turns inf or NaN
         # into a failed comparison.
@@ -164,10 +190,18 @@ def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inerti
     return ticks, rec, False, tau
 
 
+def _cache_aligned(count: int, nodes: int) -> list[np.ndarray]:
+    """Return ``count`` zeroed arrays of ``nodes`` floats, each starting a 64-byte line."""
+    stride = -(-nodes // 8) * 8
+    block = np.zeros(count * stride + 8)
+    first = (-block.ctypes.data % 64) // 8
+    return [block[first + k * stride:first + k * stride + nodes] for k in range(count)]
+
+
 class VerletStepper:
     """Störmer–Verlet with semi-implicit damping; explicit, so dt must respect the CFL limit."""
 
-    def __init__(self, model: ArmModel, dt: float) -> None:
+    def __init__(self, model: ArmModel, dt: float, exact_load: bool = False) -> None:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) \
                 or dt <= 0.0:
             raise ParameterError('dt', 'must be a finite number > 0', dt)
@@ -181,10 +215,35 @@ class VerletStepper:
                 ' s) for the explicit damping half-kick', dt)
         self.model = model
         self.dt = float(dt)
-        self._acc = np.empty(model.nodes)
-        self._load = np.empty(model.nodes)
+        self.exact_load = bool(exact_load)
+        """Step the gravity load with libm's sine rather than the vectorised one."""
+        # The kernel streams these arrays every step, and where numpy happens to place a
+        # state's arrays (their offsets within cache lines) changes the cost of a step from
+        # one process to the next. Work copies, each starting a cache line, fix it.
+        self._q, self._v, self._acc, self._load, self._profile, self._gain_q, self._gain_v = \
+            _cache_aligned(7, model.nodes)
         self._no_record = np.empty((1, model.nodes))
         self._zero_gain = np.zeros(model.nodes)
+
+    def _steps(self, state: ArmState, ticks: int, steps_per_tick: int, offset: float,
+               gain_q: np.ndarray, gain_v: np.ndarray, limit: float, every: int,
+               rec_q: np.ndarray, rec_v: np.ndarray, rec_tau: np.ndarray, start: int
+               ) -> tuple[int, int, bool, float]:
+        """Run the kernel on work copies of ``state`` and the gains; copy the state back."""
+        model = self.model
+        laplacian, elastic, inv_inertia, kind, profile = model.kernel_args()
+        if not self.exact_load:
+            kind = stepping_kind(kind)
+        q, v = self._q, self._v
+        q[:], v[:] = state.q, state.v
+        self._profile[:], self._gain_q[:], self._gain_v[:] = profile, gain_q, gain_v
+        result = _run(
+            q, v, self._acc, self._load, int(ticks), int(steps_per_tick), self.dt, laplacian,
+            elastic, inv_inertia, kind, self._profile, model.tendon_gain, model.damping_rate,
+            float(offset), self._gain_q, self._gain_v, float(limit), DIVERGENCE_BOUND, every,
+            rec_q, rec_v, rec_tau, start)
+        state.q[:], state.v[:] = q, v
+        return result
 
     @property
     def cfl_number(self) -> float:
@@ -213,11 +272,9 @@ class VerletStepper:
                 raise ValueError('trajectory buffer too small for this advance')
             rec_q, rec_v, rec_tau = record.q, record.v, record.tau
             every, start = record.every, record.count
-        done, rec_end, diverged, tau = _run(
-            state.q, state.v, self._acc, self._load, int(ticks), int(steps_per_tick), self.dt,
-            *model.kernel_args(), model.tendon_gain, model.damping_rate,
-            float(feedback.offset), feedback.gain_q, feedback.gain_v, float(feedback.limit),
-            DIVERGENCE_BOUND, every, rec_q, rec_v, rec_tau, start)
+        done, rec_end, diverged, tau = self._steps(
+            state, ticks, steps_per_tick, feedback.offset, feedback.gain_q, feedback.gain_v,
+            feedback.limit, every, rec_q, rec_v, rec_tau, start)
         if record is not None:
             tick_period = steps_per_tick * self.dt
             record.t[start:rec_end] = state.t + tick_period * every * np.arange(rec_end - start)
@@ -227,10 +284,8 @@ class VerletStepper:
 
     def hold(self, state: ArmState, ticks: int, steps_per_tick: int, tau: float) -> Advance:
         """Advance ``state`` by ``ticks`` control periods under the constant moment ``tau``."""
-        done, _, diverged, _ = _run(
-            state.q, state.v, self._acc, self._load, int(ticks), int(steps_per_tick), self.dt,
-            *self.model.kernel_args(), self.model.tendon_gain, self.model.damping_rate,
-            float(tau), self._zero_gain, self._zero_gain, math.inf, DIVERGENCE_BOUND, 0,
+        done, _, diverged, _ = self._steps(
+            state, ticks, steps_per_tick, tau, self._zero_gain, self._zero_gain, math.inf, 0,
             self._no_record, self._no_record, self._no_record[0], 0)
         state.t += done * steps_per_tick * self.dt
         return Advance(int(done), bool(diverged), float(tau))
