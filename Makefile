@@ -6,6 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
 # Workers of pytest-xdist; each takes its own range of DDS domains (test/ros_harness.py).
+# Whole files go to one worker, so that a module's fixture (a recorded run) runs once.
 PYTEST_WORKERS ?= 2
 
 .PHONY: demo test bench venv clean
@@ -26,7 +27,7 @@ demo: $(STAMP)
 
 # pytest exits 5 when it collects nothing: a suite that ran no test is not green.
 test: $(STAMP)
-	@$(PY) -m pytest -n $(PYTEST_WORKERS) $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
 

@@ -40,11 +40,12 @@ from hyperarm_control.law.controller_step import Command, ControllerStep, Reject
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify, live_gain_conditions, LyapunovWeights
+from hyperarm_sim.config.loop_settings import LoopSettings
 from hyperarm_sim.config.params import (coerce, defaults, FIELDS, node_section, params_text,
                                         parse_override, read_params_file, shown)
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import TRACKING_FIELDS
-from hyperarm_sim.loop.sim_loop import LoopSettings, SimLoop
+from hyperarm_sim.loop.sim_loop import SimLoop
 from hyperarm_sim.physics.stepper import ArmState
 from hyperarm_sim.ros.node_support import checked_parameters, descriptor, parameter_value
 from hyperarm_sim.ros.sim_node import LIVE

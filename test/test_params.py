@@ -11,6 +11,7 @@ from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify, error_dynamics, live_gain_conditions
 from hyperarm_sim.config import params
+from hyperarm_sim.config.loop_settings import LoopSettings
 from hyperarm_sim.config.params import (coerce, defaults, FIELDS, params_text, read_params_file,
                                         SCHEMA, SOURCES)
 from hyperarm_sim.config.params_doc import COMMAND, render
@@ -18,7 +19,6 @@ from hyperarm_sim.config.settings import (CosineShape, DesiredShape, GridSetting
                                           NodeSettings, PDGains, SimSettings)
 from hyperarm_sim.config.typed import param, parameters, Settings, spec_of
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.loop.sim_loop import LoopSettings
 from hyperarm_sim.physics.arm import ArmParams
 import numpy as np
 import pytest

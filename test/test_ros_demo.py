@@ -117,7 +117,8 @@ def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert summary['mode'] == 'free_run' and summary['answered_commands'] > 1000
+    # How many answers a free run gets depends on the machine's load: most, not a count.
+    assert summary['mode'] == 'free_run' and summary['answered_states'] > summary['states'] / 2
     tracking = np.load(tmp_path / 'tracking.npz')
     assert tracking['t'][0] == 0.0 and np.diff(tracking['t']).max() < 0.5  # no gap at start
     bag = read_bag(tmp_path)

@@ -114,9 +114,13 @@ def test_two_arms_share_a_domain_without_crosstalk(tmp_path):
         one = p.record(Float64MultiArray, '/arm1/hyperarm/tracking')
         two = p.record(Float64MultiArray, '/arm2/hyperarm/tracking')
         p.spin_until(lambda: len(one) > 50 and len(two) > 50, 90, 'both arms tracking')
-        for ns in ('/arm1', '/arm2'):
-            assert p.node.count_publishers(f'{ns}/hyperarm/tendon_moment_cmd') == 1
-            assert p.node.count_publishers(f'{ns}/hyperarm/state') == 1
+        # One writer per arm and topic. The probe's view of the graph can lag the data that
+        # already flows between the arms' nodes: wait for it, then check there is no more.
+        topics = [f'{ns}/hyperarm/{name}' for ns in ('/arm1', '/arm2')
+                  for name in ('tendon_moment_cmd', 'state')]
+        p.spin_until(lambda: all(p.node.count_publishers(t) >= 1 for t in topics), 30,
+                     "every writer in the probe's graph")
+        assert [p.node.count_publishers(t) for t in topics] == [1] * len(topics)
         assert len(tracked_y_d(one)) == 1 and len(tracked_y_d(two)) == 1
         assert tracked_y_d(one) != tracked_y_d(two)  # arm2's controller has its own q_d
         p.spin_for(1.5)  # a chunk flushed, parameters stored

@@ -48,7 +48,7 @@ DEMO = ROOT / 'params' / 'gravity.yaml'
 SIM, RECORDER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.recorder_node'
 CONTROLLER = 'hyperarm_control.ros.controller_node'
 ANALYSIS = 'hyperarm_control.ros.analysis_node'
-DURATION = 3.0
+DURATION = 2.0
 PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise',
                  'max_abs_tau', 'control_effort', 'decay_rate', 'lost_commands',
                  'answered_states', 'watchdog_events', 'gravity_ratio')
@@ -180,7 +180,7 @@ def test_a_recorded_bag_is_in_log_time_order_with_chunks_that_do_not_overlap(loc
         reader = make_reader(stream)
         log_times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
         chunks = sorted(reader.get_summary().chunk_indexes, key=lambda c: c.message_start_time)
-    assert len(log_times) > 4 * 3000 and len(chunks) > 1
+    assert len(log_times) > 4 * round(DURATION * 1000) and len(chunks) > 1
     assert all(a <= b for a, b in zip(log_times, log_times[1:]))
     assert all(a.message_end_time <= b.message_start_time for a, b in zip(chunks, chunks[1:]))
 

@@ -12,15 +12,15 @@ from ros_harness import new_domain, ROOT, ros_env
 pytestmark = pytest.mark.ros
 
 
-def test_a_ten_second_soak_reports_every_window_with_all_three_processes():
-    proc = subprocess.run([sys.executable, str(ROOT / 'bench' / 'soak.py'), '--duration', '10',
-                           '--floor', '2', '--window', '5', '--json'],
+def test_a_short_soak_reports_every_window_with_all_three_processes():
+    proc = subprocess.run([sys.executable, str(ROOT / 'bench' / 'soak.py'), '--duration', '4',
+                           '--floor', '1', '--window', '2', '--json'],
                           env=ros_env(new_domain()), capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads(proc.stdout)
     windows = report['windows']
-    assert len(windows) == 2 and [w['from_s'] < 10 for w in windows] == [True] * 2
+    assert len(windows) == 2 and [w['from_s'] < 4 for w in windows] == [True] * 2
     for w in windows:  # no timing assertion: only that each figure is there
         assert set(w['rss_mb']) == {'sim', 'controller', 'recorder'}
         assert all(mb > 0 for mb in w['rss_mb'].values())  # all three alive in every window

@@ -74,10 +74,14 @@ def test_started_by_hand_in_either_order_seconds_apart_the_loop_closes_from_rest
             with start(second):
                 # offline, |e - e*| stays below 0.0034 from t = 4 s on, with e(0) = -0.617; a
                 # free run on a busy machine catches up late periods, so allow it time
-                p.spin_until(lambda: tracking and abs(tracking[-1].data[E_INDEX] - rest_e)
-                             < 0.005 and float(sim_status(diags)[1]['sim_time_s']) >= 4.0,
-                             90, lambda: f'the loop at rest (e {tracking[-1].data[E_INDEX]:.5f}'
-                             f' against {rest_e:.5f}; {sim_status(diags)})')
+                def at_rest() -> bool:
+                    status = sim_status(diags)
+                    return bool(tracking) and status is not None and abs(
+                        tracking[-1].data[E_INDEX] - rest_e) < 0.005 and float(
+                        status[1]['sim_time_s']) >= 4.0
+                p.spin_until(at_rest, 90, lambda: f'the loop at rest (e against {rest_e:.5f}: '
+                             f'{tracking[-1].data[E_INDEX] if tracking else None}; '
+                             f'{sim_status(diags)})')
                 message, values = sim_status(diags)
                 assert message == 'running' and values['diverged'] == 'false'
                 assert values['recovery_window_exceeded'] == '0'

@@ -6,10 +6,10 @@ from dataclasses import dataclass, replace
 import math
 
 from hyperarm_control.law.presets import Preset
+from hyperarm_sim.config.loop_settings import (LoopSettings, NS_PER_S, START_IMMEDIATELY,
+                                               START_ON_FIRST_COMMAND)
 from hyperarm_sim.errors import ParameterError
-from hyperarm_sim.loop.sim_loop import (LoopSettings, MAX_CATCH_UP_S, NS_PER_S, SimLoop,
-                                        START_IMMEDIATELY, START_ON_FIRST_COMMAND,
-                                        START_POLL_NS)
+from hyperarm_sim.loop.sim_loop import MAX_CATCH_UP_S, SimLoop, START_POLL_NS
 from hyperarm_sim.physics.stepper import ArmState, Trajectory, VerletStepper
 import numpy as np
 import pytest

@@ -303,10 +303,27 @@ def test_a_free_run_reset_shows_as_the_initial_state_coming_back(gravity, offlin
     analysis = StreamingAnalysis(values)
     both.feed(analysis, rng)
     got = analysis.report()
-    assert got['runs'] == 2 and got['states'] == offline.t.size + 6
+    # The offered copies collapse into the run's first state: its time starts at the last.
+    assert got['runs'] == 2 and got['states'] == offline.t.size
     second.events = both.events
     assert_same(got, second.reference(values))
     assert_same(dict(got['previous_run']), first.reference(values))
+
+
+def test_the_wait_for_a_controller_is_no_part_of_a_free_run(gravity, offline):
+    """A simulator that offered its initial state 0.5 s before the loop closed."""
+    values = dict(gravity.values) | {'lockstep': False}
+    rng = np.random.default_rng(4)
+    waited, _ = free_run(rng, offline, BASE_NS, offers=500)
+    at_once, _ = free_run(np.random.default_rng(4), offline, BASE_NS, offers=0)
+    reference, streamed = waited.reference(values), StreamingAnalysis(values)
+    waited.feed(streamed, rng)
+    for got in (reference, streamed.report()):
+        assert got['states'] == offline.t.size
+        assert got['duration_s'] == pytest.approx(offline.t[-1], abs=5e-5)
+        assert got['settling_time_s'] == pytest.approx(
+            at_once.reference(values)['settling_time_s'], abs=1e-4)
+    assert_same(streamed.report(), reference)
 
 
 def test_a_free_run_reset_the_states_do_not_show_is_taken_from_the_loop_status(gravity,

@@ -51,7 +51,7 @@ import time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.sampled_data import sampled_spectrum, SampledSpectrum
 from hyperarm_control.law.stability import Certificate, closed_loop_spectrum, rest_point
-from hyperarm_sim.loop.sim_loop import LoopSettings
+from hyperarm_sim.config.loop_settings import LoopSettings
 from hyperarm_sim.physics.stepper import ArmState, Trajectory
 import numpy as np
 

@@ -29,6 +29,7 @@ counted (:attr:`BagWriter.repeats`). The counts go into ``metadata.yaml``'s
 """
 
 from dataclasses import dataclass, field
+import functools
 import heapq
 import os
 from pathlib import Path
@@ -57,7 +58,11 @@ READ_ERRORS = (McapError, ValueError, EOFError, struct.error)
 """What mcap raises on a damaged or cut MCAP file; a record cut short inside its fields gets
 as far as ``struct``, which refuses the bytes that are there."""
 
-_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+@functools.cache
+def _typestore():
+    """Return Jazzy's message store, built on first use: every CLI command imports this."""
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 class _PlainDumper(yaml.SafeDumper):
@@ -78,7 +83,7 @@ class BagWriteError(RuntimeError):
 def message_definition(msg_type: str) -> str:
     """Return the ros2msg text of ``msg_type`` (``pkg/msg/Type``) with its dependencies."""
     try:
-        text, _ = _TYPESTORE.generate_msgdef(msg_type, ros_version=2)
+        text, _ = _typestore().generate_msgdef(msg_type, ros_version=2)
     except Exception as err:  # noqa: B902 - the typestore raises its own KeyError variants
         raise BagWriteError(f'no message definition known for {msg_type}: {err}') from None
     return text
@@ -86,7 +91,7 @@ def message_definition(msg_type: str) -> str:
 
 def type_hash(msg_type: str) -> str:
     """Return the RIHS01 type-description hash of ``msg_type``."""
-    return _TYPESTORE.hash_rihs01(msg_type)
+    return _typestore().hash_rihs01(msg_type)
 
 
 def yaml_value(value: Any) -> str:

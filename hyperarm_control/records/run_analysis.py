@@ -188,8 +188,7 @@ def overshoot_percent(e: np.ndarray) -> float:
     return float(max(0.0, past.max()) / abs(start) * 100.0)
 
 
-def _law_segments(preset: Preset, changes: list[ParameterChange]
-                  ) -> list[tuple[float, PDLaw]]:
+def law_segments(preset: Preset, changes: list[ParameterChange]) -> list[tuple[float, PDLaw]]:
     """Return (start time, law in force) for the run, one per change of a law parameter."""
     values = dict(preset.values)
     segments = [(-math.inf, preset.law)]
@@ -214,11 +213,14 @@ def analyse(record: RunRecord) -> dict[str, Any]:
     stamps = record.state_stamp_ns[order]
     q, v, log_ns = record.q[order], record.v[order], record.state_log_ns[order]
     sent_ns = record.state_publish_ns[order]
+    if not record.values.get('lockstep', False):
+        begin = last_offered_copy(q, v)
+        stamps, q, v, log_ns, sent_ns = (a[begin:] for a in (stamps, q, v, log_ns, sent_ns))
     t0 = stamps[0]
     t = (stamps - t0) * 1e-9
     changes = [ParameterChange(float(np.interp(c[0], log_ns, t)) if log_ns.size > 1 else 0.0,
                                c[1], c[2], c[3]) for c in sorted(record.changes)]
-    segments = _law_segments(preset, changes)
+    segments = law_segments(preset, changes)
     y = preset.output(q)
     y_desired = np.empty_like(y)
     for start, law in segments:
@@ -228,8 +230,9 @@ def analyse(record: RunRecord) -> dict[str, Any]:
     certificate = certify(preset.model, preset.law)
 
     latency_ms, lost, answered = _loop_figures(record, stamps, sent_ns)
-    tm = (record.moment_stamp_ns - t0) * 1e-9
-    tau = np.asarray(record.moment_tau, dtype=float)
+    in_run = record.moment_stamp_ns >= t0
+    tm = (record.moment_stamp_ns[in_run] - t0) * 1e-9
+    tau = np.asarray(record.moment_tau, dtype=float)[in_run]
     eta = preset.model.gravity.eta
     metrics = {
         'states': int(t.size),
@@ -262,6 +265,22 @@ def analyse(record: RunRecord) -> dict[str, Any]:
                           'tau': tau,
                           'preset': preset, 'certificate': certificate, 'changes': changes}
     return metrics
+
+
+def last_offered_copy(q: np.ndarray, v: np.ndarray) -> int:
+    """
+    Return the row where a free run's simulated time starts: the last copy of its first state.
+
+    A free-running simulator that waits for a controller (``start: on_first_command``) offers
+    its initial state every control period, each copy stamped with the clock, and starts its
+    clock when a command answers one. Time runs from the last copy, not from the first: the
+    wait before it is no part of the run. Copies are bitwise equal; a run that starts
+    stepping at once has none.
+    """
+    if len(q) < 2 or q.ndim != 2 or v.shape != q.shape:
+        return 0
+    same = np.all(q == q[0], axis=1) & np.all(v == v[0], axis=1)
+    return int(np.argmin(same)) - 1 if not same.all() else len(q) - 1
 
 
 def _loop_figures(record: RunRecord, stamps: np.ndarray, sent_ns: np.ndarray

@@ -69,8 +69,8 @@ from hyperarm_control.law.stability import certify
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, decode_stamped, DIAGNOSTICS_TOPIC,
                                                  MOMENT_TOPIC, PARAMETER_EVENTS_TOPIC,
                                                  StampedSeries, STATE_TOPIC)
-from hyperarm_control.records.run_analysis import (_law_segments, AnalysisError, DECAY_WINDOW,
-                                                   gravity_rows, latency_metrics,
+from hyperarm_control.records.run_analysis import (AnalysisError, DECAY_WINDOW, gravity_rows,
+                                                   latency_metrics, law_segments,
                                                    MIN_DECAY_POINTS, overshoot_percent,
                                                    parameter_event_changes, ParameterChange,
                                                    public, sim_loop_values)
@@ -398,9 +398,13 @@ class _Run:
         """In force at the start; a run after the first folds in changes from before it."""
         self.number, self.epoch = number, epoch
         self.t0, self.first_log = int(stamp), int(log_ns)
+        self.began = self.t0
+        """Stamp of the run's first message, where the run before it ends; t0 may be later."""
         self.n = 0
         self.last_stamp = self.last_log = None
         self.first_state: tuple[np.ndarray, np.ndarray] | None = None
+        self.only_copies = True
+        """Every state so far is a copy of the first: the simulator may still be waiting."""
         self.last_state: tuple[np.ndarray, np.ndarray] | None = None
         self.error: str | None = None
         self.rejected = 0
@@ -459,7 +463,7 @@ class _Run:
     def _rebuild_segments(self) -> None:
         changes = [ParameterChange(c[4], c[1], c[2], c[3]) for c in self.changes]
         self.segments = [(start, law.y_desired)
-                         for start, law in _law_segments(self.preset, changes)]
+                         for start, law in law_segments(self.preset, changes)]
 
     def values_at_end(self) -> dict[str, Any]:
         """Return the values in force after every change seen in this run."""
@@ -596,7 +600,9 @@ class _Run:
         self.last_answered = max(self.last_answered, high)
 
     def add_moments(self, stamps: np.ndarray, tau: np.ndarray) -> None:
-        """Take applied moments (in arrival order)."""
+        """Take applied moments (in arrival order); those from before the run began go."""
+        in_run = stamps >= self.t0
+        stamps, tau = stamps[in_run], np.asarray(tau)[in_run]
         if not stamps.size:
             return
         tm = (stamps - self.t0) * 1e-9
@@ -829,6 +835,9 @@ class StreamingAnalysis:
             new, boundary, back = self._boundaries(run, stamps[i:], q[i:], v[i:])
             end = stamps.size if boundary is None else i + boundary
             keep = np.flatnonzero(new[:end - i]) + i
+            if self.free_run and run.only_copies and keep.size:
+                keep = self._after_the_wait(run, keep, stamps, logs, q, v)
+                run = self.current
             run.add_states(stamps[keep], logs[keep], sent[keep], q[keep], v[keep])
             if boundary is None:
                 return
@@ -836,6 +845,34 @@ class StreamingAnalysis:
             self.current.add_states(stamps[end:end + 1], logs[end:end + 1],
                                     sent[end:end + 1], q[end:end + 1], v[end:end + 1])
             i = end + 1
+
+    def _after_the_wait(self, run: _Run, keep: np.ndarray, stamps: np.ndarray,
+                        logs: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """
+        Start the run again at the last copy of its first state offered so far.
+
+        As in ``analyse`` (:func:`~hyperarm_control.records.run_analysis.last_offered_copy`):
+        a simulator waiting for a controller offers its first state every period, and the
+        run's time starts at the last copy. Return the rows of ``keep`` the run takes.
+        """
+        first = run.first_state or (q[keep[0]], v[keep[0]])
+        if q.ndim != 2 or v.shape != q.shape or first[0].shape != q.shape[1:]:
+            run.only_copies = False
+            return keep
+        same = np.all(q[keep] == first[0], axis=1) & np.all(v[keep] == first[1], axis=1)
+        lead = keep.size if same.all() else int(np.argmin(same))
+        all_copies = lead == keep.size
+        if lead and (run.n or lead > 1):
+            last = keep[lead - 1]
+            restarted = _Run(self, run.values, run.number, run.epoch, int(stamps[last]),
+                             int(logs[last]))
+            restarted.sim_loop, restarted.rejected = run.sim_loop, run.rejected
+            restarted.began = run.began
+            for change in sorted([c[:4] for c in run.changes] + run.pending, key=_change_order):
+                restarted.add_change(change)
+            self.current, keep = restarted, keep[lead - 1:]
+        self.current.only_copies = all_copies
+        return keep
 
     def _boundaries(self, run: _Run, stamps: np.ndarray, q: np.ndarray, v: np.ndarray
                     ) -> tuple[np.ndarray, int | None, bool]:
@@ -880,7 +917,7 @@ class StreamingAnalysis:
         if previous is None:
             return [(current, mine)]
         if previous.epoch == current.epoch:  # a free-run reset: the stamps tell them apart
-            before = mine & (stamp < current.t0)
+            before = mine & (stamp < current.began)
             return [(previous, before), (current, mine & ~before)]
         return [(previous, epoch == previous.epoch), (current, mine)]
 
@@ -941,7 +978,7 @@ class StreamingAnalysis:
         # did not show it: the run starts at the next state stamped after this status.
         if self.free_run and ticks is not None and self._status is not None \
                 and ticks < self._status[0] and self.current is not None \
-                and self.current.t0 < self._status[1]:
+                and self.current.began < self._status[1]:
             self.reset_from_ns = stamp_ns
         if ticks is not None:
             self._status = (ticks, stamp_ns)

@@ -22,12 +22,12 @@ from pathlib import Path
 import sys
 from typing import Any, Iterable, Mapping
 
+from hyperarm_sim.config.loop_settings import LoopSettings
 from hyperarm_sim.config.settings import (DesiredShape, GridSettings, NodeSettings, PDGains,
                                           SimSettings)
 from hyperarm_sim.config.typed import checked, parameters, ParamSpec, unit_of
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
-from hyperarm_sim.loop.sim_loop import LoopSettings
 from hyperarm_sim.physics.arm import ArmParams, PlantOverrides
 import yaml
 

@@ -15,10 +15,11 @@ hand commands to :meth:`SimLoop.on_command` in between.
 
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Callable, Mapping, Protocol
+from typing import Callable, Protocol
 
-from hyperarm_sim.config.settings import SECTION4_TAU_D, SimSettings, tau_limit_param
-from hyperarm_sim.config.typed import from_values, param, Settings
+from hyperarm_sim.config.loop_settings import (LoopSettings, NS_PER_S, STALE_HOLD, STALE_PAUSE,
+                                               START_ON_FIRST_COMMAND)
+from hyperarm_sim.config.settings import SimSettings
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.loop.loop_stats import LatencySnapshot, LoopStats
 from hyperarm_sim.physics.stepper import ArmState, VerletStepper
@@ -35,13 +36,6 @@ WINDOW_NEAR = 0.5
 DROP_LOG_NS = 1_000_000_000
 """At most one warning about dropped commands per this much time [ns]: a bad controller
 can send a thousand a second."""
-
-NS_PER_S = 1_000_000_000
-
-START_ON_FIRST_COMMAND, START_IMMEDIATELY = 'on_first_command', 'immediately'
-START_MODES = (START_ON_FIRST_COMMAND, START_IMMEDIATELY)
-STALE_HOLD, STALE_PAUSE = 'hold', 'pause'
-STALE_MODES = (STALE_HOLD, STALE_PAUSE)
 
 
 class SimOutputs(Protocol):
@@ -69,86 +63,6 @@ class SimOutputs(Protocol):
 
     def log(self, level: str, text: str) -> None:
         """Log ``text`` at ``level``: 'info', 'warn' or 'error'."""
-
-
-@dataclass(frozen=True)
-class LoopSettings(Settings):
-    """How the loop runs; the live ones change through :class:`SimLoop`'s setters."""
-
-    period_ns: int
-    """Control period [ns]: one tick of the stepper, one state in lockstep."""
-    lockstep: bool = param(False, 'advance one control period per answered state, and own '
-                           '/clock')
-    tau_limit: float = tau_limit_param()
-    """Applied to every moment, the safe one included."""
-    safe_moment: float = param(SECTION4_TAU_D, 'tip moment held while commands are stale '
-                               '[N m]; presets set it to tau_d', live=True)
-    command_timeout: float = param(0.1, 'a command older than this [s] is stale: hold '
-                                   'safe_moment instead; lockstep sends the state again',
-                                   live=True, low=1e-3, high=60.0, above=0.0)
-    stop_after: float = param(0.0, 'stop stepping at this simulated time [s]; 0 runs forever',
-                              live=True, low=0.0, high=1e9, at_least=0.0)
-    wait_for_subscribers: int = param(0, 'hold the initial state, unpublished, until '
-                                      'the state topic has this many subscribers (the '
-                                      'controller, a recorder); lockstep waits for at least one',
-                                      at_least=0)
-    wait_for_all_readers: bool = param(False, 'hold the initial state, unpublished, until '
-                                       'every topic the simulator publishes has a reader (a '
-                                       'recorder), so that a bag begins with the first state')
-    start: str = param(START_ON_FIRST_COMMAND, 'free run: on_first_command offers the initial '
-                       'state every control period, and advances simulated time only once a '
-                       'command answers one; immediately steps from the first period under '
-                       'safe_moment, controller or not', choices=START_MODES)
-    stale_commands: str = param(STALE_HOLD, 'free run, while commands are stale: hold applies '
-                                'safe_moment and keeps stepping, as the arm would; pause stops '
-                                'simulated time until commands resume (for development, where a '
-                                'controller is restarted)', live=True, choices=STALE_MODES)
-    recovery_window: float = param(2.03, 'the longest open loop under safe_moment, from the '
-                                   "closed loop's rest point, after which the law still brings "
-                                   'the arm back [s] (`hyperarm certify`); the watchdog reports '
-                                   'against it; 0: unknown. The default is the default '
-                                   "preset's", at_least=0.0, finite=False)
-    backbone_every: int = 1
-    """Ticks between backbones."""
-
-    def __post_init__(self) -> None:
-        for name in ('period_ns', 'backbone_every'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ParameterError(name, 'must be an integer', value)
-        if self.period_ns <= 0:
-            raise ParameterError('control_period', 'must be > 0', self.period_ns * 1e-9)
-        if self.backbone_every < 1:
-            raise ParameterError('backbone_period', 'must be at least one control period',
-                                 self.backbone_every)
-        super().__post_init__()
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> 'LoopSettings':
-        """Build from schema values (:mod:`hyperarm_sim.config.params`)."""
-        period = values['control_period']
-        return from_values(cls, values, period_ns=round(period * 1e9),
-                           backbone_every=max(1, round(values['backbone_period'] / period)))
-
-    @property
-    def readers_needed(self) -> int:
-        """State readers to wait for: lockstep needs one, or it would step for nobody."""
-        return max(self.wait_for_subscribers, int(self.lockstep))
-
-    @property
-    def stop_ticks(self) -> int:
-        """
-        Return the control periods to run before stopping; 0 runs forever.
-
-        Whole periods are counted because simulated time summed tick by tick drifts off the
-        decimal stop time.
-        """
-        return round(self.stop_after * NS_PER_S / self.period_ns)
-
-    @property
-    def timeout_ns(self) -> int:
-        """command_timeout [ns]."""
-        return round(self.command_timeout * NS_PER_S)
 
 
 @dataclass

@@ -18,11 +18,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from hyperarm_sim.config.loop_settings import LoopSettings
 from hyperarm_sim.config.params import defaults, plant_params, SimSettings
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (COMMAND, DIAGNOSTICS, EVENT_QOS, LOOP_QOS, SIM_LOOP_STATUS,
                                     SIM_NODE, status_name)
-from hyperarm_sim.loop.sim_loop import LoopSettings, SimLoop
+from hyperarm_sim.loop.sim_loop import SimLoop
 from hyperarm_sim.physics.grid import Grid
 from hyperarm_sim.physics.model import ArmModel
 from hyperarm_sim.physics.stepper import VerletStepper
