@@ -139,6 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--params', metavar='PARAMS',
                          help="params file or preset that overrides the bag's own "
                          '(for bags recorded without them)')
+    analyze.add_argument('--animate', type=Path, metavar='FILE',
+                         help='write the backbone over time, with q_d and the time, to FILE: '
+                         '.gif (Pillow, no ffmpeg needed) or .mp4 (needs ffmpeg)')
+    analyze.add_argument('--fps', type=float, default=20.0, metavar='N',
+                         help='frames per second of --animate (default 20): one frame every '
+                         '1/N s of the run; past 600 frames the playback speeds up')
 
     recover = commands.add_parser(
         'recover', help='make a bag whose recorder was killed complete again',
@@ -193,6 +199,7 @@ def _plant_certificate(preset) -> dict:
 
 
 def _write_outputs(out: Path, run) -> list[Path]:
+    from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
     from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
     from hyperarm_control.records import figures
     out.mkdir(parents=True, exist_ok=True)
@@ -206,17 +213,27 @@ def _write_outputs(out: Path, run) -> list[Path]:
                         e=r.e, e_dot=run.e_dot, lyapunov=run.lyapunov,
                         q_desired=preset.law.q_desired)
     label = Path(preset.source).stem
+    caption = figures.run_caption(preset)
+    e_rest = run.certificate.equilibrium.closed_loop_final_e
+    rest = {}
+    if run.certificate.stable and np.isfinite(e_rest):  # only a stable loop rests at e*
+        e_ddot = error_acceleration(preset.model, preset.law, r.q, r.q_t, r.tau)
+        rest = {'v_rest': lyapunov(weights, preset.arm.inertia_density, r.e - e_rest,
+                                   run.e_dot, e_ddot),
+                'e_rest': e_rest, 'alpha': weights.alpha}
     return [
         out / 'series.npz',
         figures.state_surface(out / 'state_surface.png', r.t, s, r.q, preset.law.q_desired,
-                              f'q(t, s), {label}'),
-        figures.error_plot(out / 'error.png', r.t, r.e,
-                           run.certificate.equilibrium.closed_loop_final_e,
-                           f'tracking weighted error e(t), {label}'),
-        figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}'),
+                              f'q(t, s), {label}',
+                              q_rest=run.certificate.spectrum.equilibrium, caption=caption),
+        figures.error_plot(out / 'error.png', r.t, r.e, e_rest,
+                           f'tracking weighted error e(t), {label}', caption=caption),
+        figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}',
+                            preset=preset, first_state=(r.q[0], r.q_t[0]), caption=caption),
         figures.lyapunov_plot(out / 'lyapunov.png', r.t, run.lyapunov, {
             remark1: 0.5 * exponential_bound(preset.model, preset.law, weights).rate,
-            'certified e rate': run.certificate.error.rate}, f'V(t) of (3.13), {label}'),
+            'certified e rate': run.certificate.error.rate}, f'V(t) of (3.13), {label}',
+            abscissa=run.certificate.spectrum.abscissa, caption=caption, **rest),
     ]
 
 
@@ -274,7 +291,8 @@ def _demo(args) -> int:
     series = np.load(args.out / 'tracking.npz')
     if series['t'].size:
         figures.error_plot(args.out / 'error.png', series['t'], series['e'],
-                           preset_prediction(preset), f'e(t) over DDS, {summary["mode"]}')
+                           preset_prediction(preset), f'e(t) over DDS, {summary["mode"]}',
+                           caption=figures.run_caption(preset))
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -288,7 +306,8 @@ def _demo(args) -> int:
           f'{summary["answered_commands"]} answered')
     print(f'gravity: ||h(q)|| / ||q|| reached {summary["gravity_ratio_max"]:.4g} against the '
           f'bound eta = {summary["eta"]:.4g} of (2.4)')
-    print(f'logs, tracking.npz and error.png in {args.out}')
+    print(f'logs, tracking.npz, error.png{" and backbone.gif" if summary["bag"] else ""} in '
+          f'{args.out}')
     if summary['bag']:
         print(f'bag (rosbag2, MCAP) in {summary["bag"]}: hyperarm analyze {summary["bag"]}')
     return 0
@@ -304,6 +323,9 @@ def _analyze(args) -> int:
     from hyperarm_control.records.analyze import (analyze_bag, compare_figure, COMPARED,
                                                   report_lines, write_plots)
     from hyperarm_control.records.run_analysis import public
+    if args.animate is not None:
+        from hyperarm_control.records.animation import check_target
+        check_target(args.animate, args.fps)  # an .mp4 without ffmpeg: one line, no work
     metrics, warning = analyze_bag(args.bag, args.params)
     if warning:
         print(f'hyperarm analyze: warning: {warning}', file=sys.stderr)
@@ -318,6 +340,9 @@ def _analyze(args) -> int:
         if other is not None:
             written.append(compare_figure(args.plots, [(args.bag.name, metrics),
                                                        (args.compare.name, other)]))
+    if args.animate is not None:
+        from hyperarm_control.records.animation import animate_run
+        written.append(animate_run(args.animate, metrics, args.fps, args.bag.name))
     if args.json:
         data = public(metrics)
         if other is not None:
@@ -367,14 +392,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hyperarm_control.law.presets import Preset
             from hyperarm_control.law.proof_check import proof_report
             from hyperarm_control.law.recovery import recovery_window
-            from hyperarm_control.law.sampled_data import sampled_spectrum
+            from hyperarm_control.law.sampled_arm import preset_arm_spectrum
+            from hyperarm_control.law.sampled_data import sampled_spectrum, simulator_loop
             from hyperarm_control.law.stability import certify
             preset = Preset.load(args.params, args.overrides)
             certificate = certify(preset.model, preset.law)
             data = certificate.to_dict()
             data.update(proof_report(preset.model, preset.law, certificate.weights))
             one_period = sampled_spectrum(preset)
-            data['sampled_data'] = one_period.to_dict()
+            # Two questions, two names: what the arm does under a digital controller
+            # (converged), and what the simulator node does at its own grid and dt.
+            data['sampled_data'] = {
+                'arm': {'loop': 'arm'} | preset_arm_spectrum(preset).to_dict(),
+                'simulator': simulator_loop(preset) | one_period.to_dict()}
             data['rest_beyond_limit'] = abs(data['equilibrium_tau']) >= preset.gains.tau_limit
             data.update(_plant_certificate(preset))
             data['recovery_window'] = recovery_window(preset, certificate, one_period).to_dict()
@@ -389,12 +419,29 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f'simulated plant (plant.*): {_overrides(data)}: '
                           f'{"STABLE" if data["plant_stable"] else "UNSTABLE"} under this law '
                           f'(spectral abscissa {data["plant_spectral_abscissa"]:+.6g} 1/s)')
-                sampled = data['sampled_data']
-                print(f'as simulated (law held for {sampled["control_period"]:g} s, '
-                      f'{"plant.*" if data["plant_overrides"] else "the arm"}): '
-                      f'{"STABLE" if sampled["stable"] else "UNSTABLE"}  (one-period spectral '
-                      f'radius {sampled["spectral_radius"]:.6g}, '
-                      f'{sampled["abscissa"]:+.6g} 1/s)')
+                arm, sim = data['sampled_data']['arm'], data['sampled_data']['simulator']
+                plant = 'plant.*' if data['plant_overrides'] else 'the arm of arm.*'
+                table = ', '.join(f'{level["modes"]} lost' if level['abscissa'] is None
+                                  else f'{level["modes"]} {level["abscissa"]:+.6g}'
+                                  for level in arm['refinement'])
+                verdict = {'stable': 'STABLE', 'unstable': 'UNSTABLE',
+                           'marginal': 'MARGINAL (within the tolerance of 0): no verdict',
+                           'unconverged': 'UNCONVERGED: no verdict'}[arm['verdict']]
+                change = 'n/a' if arm['change'] is None else f'{arm["change"]:.2g}'
+                value = 'n/a' if arm['abscissa'] is None else f'{arm["abscissa"]:+.6g}'
+                print(f'sampled-data loop of the arm ({plant}, law (3.3) held for '
+                      f'{arm["control_period"]:g} s, exact hold on the modal model): '
+                      f'{verdict}  (abscissa {value} 1/s; last '
+                      f'refinement changed it by {change}, tolerance {arm["tolerance"]:.3g})')
+                print(f'  refinement [modes abscissa 1/s]: {table}')
+                print(f'sampled-data loop as simulated (the simulator: {sim["integrator"]} on '
+                      f'{sim["nodes"]} nodes, dt {sim["dt"]:g} s, law held for '
+                      f'{sim["control_period"]:g} s, {plant}): '
+                      f'{"STABLE" if sim["stable"] else "UNSTABLE"}  (one-period spectral '
+                      f'radius {sim["spectral_radius"]:.6g}, {sim["abscissa"]:+.6g} 1/s)')
+                if arm['stable'] is not None and arm['stable'] != sim['stable']:
+                    print("NOTE: the simulator and the arm disagree: the simulator's verdict "
+                          "belongs to its grid and dt, the arm's to the PDE")
                 window = data['recovery_window']
                 if window['window_s'] is None:
                     print(f'recovery window: not applicable: {window["reason"]}')

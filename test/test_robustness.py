@@ -5,6 +5,7 @@
 import dataclasses
 import itertools
 import json
+import math
 
 from hyperarm_control import cli
 from hyperarm_control.law.pd_law import PDLaw
@@ -311,3 +312,77 @@ def test_one_function_evaluates_every_loop(monkeypatch):
     preset = small('stable')
     result = tune(preset, box_of(preset, 'b=0.2:0.8'), samples=1, seed=0)
     assert len(calls) == result.evaluations > 0
+
+
+REMARK3_BOX = ['EI=10%', 'b=0.04:0.08', '--samples', '0']
+"""Remark 3's arm at 1 kHz: the four corners of the box the docs discuss."""
+
+
+def test_the_box_says_which_sampled_loop_it_means():
+    """At the four corners: 2 grow on the arm (converged), 3 in the 101-node simulator."""
+    args = parser().parse_args(['certify', 'describing_function', '--uncertainty',
+                                *REMARK3_BOX])
+    preset = Preset.load('describing_function')
+    report = robust_command.uncertainty_report(preset, args)
+    arm, simulator = report['sampled_arm'], report['sampled']
+    assert arm['loop'] == 'arm' and simulator['loop'] == 'simulator'
+    assert (arm['unstable_points'], arm['stable_points'], arm['unconverged_points']) == (2, 2, 0)
+    assert arm['verdict'] == 'unstable' and arm['worst_point'] == {
+        'EI': pytest.approx(1.32), 'b': 0.04}
+    assert simulator['unstable_points'] == 3 and simulator['nodes'] == 101
+    # The arm's figure is the converged one of the point, computed on its own.
+    from hyperarm_control.law.sampled_arm import preset_arm_spectrum
+    corner = preset_arm_spectrum(preset.replace(plant__bending_stiffness=1.32,
+                                                plant__damping=0.04))
+    assert arm['worst_abscissa'] == pytest.approx(corner.abscissa, rel=1e-9)
+    lines = '\n'.join(robust_command.uncertainty_lines(report))
+    assert 'sampled arm (modal model' in lines and 'UNSTABLE at 2 of 4' in lines
+    assert 'as simulated (the simulator: 101 nodes' in lines and 'UNSTABLE at 3 of 4' in lines
+
+
+def test_a_point_that_does_not_converge_leaves_the_box_without_verdict(monkeypatch):
+    from hyperarm_control.law import sampled_arm
+    from hyperarm_control.study.uncertainty import arm_worst_case
+    real = sampled_arm.SampledArm.spectrum
+
+    def flipping(self, law):
+        found = real(self, law)
+        if self.plant_model.arm.bending_stiffness > 1.3:  # a sign change under refinement
+            levels = found.levels[:-2] + tuple(
+                sampled_arm.Level(level.modes, complex(math.exp(sign * 1e-3)), level.period)
+                for level, sign in zip(found.levels[-2:], (1.0, -1.0)))
+            found = sampled_arm.ArmSampledSpectrum(levels, found.period)
+        return found
+
+    monkeypatch.setattr(sampled_arm.SampledArm, 'spectrum', flipping)
+    preset = small('describing_function')
+    worst = worst_case(preset, box_of(preset, 'EI=10%', 'b=0.04:0.08'), samples=0)
+    found = arm_worst_case(preset, worst)
+    assert found['verdict'] == 'unconverged' and found['unconverged_points'] == 2
+    assert found['stable_points'] == 2 and found['unstable_points'] == 0
+    report = worst.to_dict() | {'sampled_arm': found,
+                                'sampled': {'worst_abscissa': None, 'nodes': 21, 'dt': 1.0}}
+    assert 'NO VERDICT: 2 of 4 points' in '\n'.join(robust_command.uncertainty_lines(report))
+
+
+def test_tune_on_the_arms_sampled_loop_takes_the_arms_worst():
+    preset = Preset.load('describing_function')
+    box = box_of(preset, 'EI=10%', 'b=0.04:0.08')
+    result = tune(preset, box, samples=0, bounds=GainBounds((18.0, 18.0), (2.0, 2.0)),
+                  loop='arm')
+    from hyperarm_control.law.sampled_arm import preset_arm_spectrum
+    corner = preset_arm_spectrum(preset.replace(plant__bending_stiffness=1.32,
+                                                plant__damping=0.04))
+    assert result.tuned.worst_spectral_abscissa == pytest.approx(corner.abscissa, rel=1e-9)
+    assert result.tuned.worst_point == {'EI': pytest.approx(1.32), 'b': 0.04}
+
+
+def test_as_simulated_is_the_simulator_and_cannot_be_mixed_with_the_arm(capsys):
+    old = parser().parse_args(['tune', 'stable', '--uncertainty', 'b=0.2:0.8',
+                               '--as-simulated'])
+    new = parser().parse_args(['tune', 'stable', '--uncertainty', 'b=0.2:0.8',
+                               '--sampled', 'simulator'])
+    assert old.sampled == new.sampled == 'simulator'
+    code, _, err = hyperarm(capsys, 'tune', 'stable', '--uncertainty', 'b=0.2:0.8',
+                            '--as-simulated', '--sampled', 'arm')
+    assert code == 2 and err.count('\n') == 1 and '--sampled' in err

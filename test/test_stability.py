@@ -170,7 +170,12 @@ def test_the_sampled_loop_agrees_with_the_continuous_one_when_the_period_is_shor
 
 
 def test_the_sampled_loop_predicts_growth_the_continuous_certificate_misses():
-    """Remark 3's arm, EI 10 % up and b 0.08: (b + k2) T / I_rho = 2.08, past the hold's edge."""
+    """
+    Check the simulator's loop on Remark 3's arm, EI 10 % up and b 0.08, at 101 nodes.
+
+    It grows as the arm does (test_sampled_arm.py: +12.5 1/s converged), at its own grid's
+    rate, which a simulation of that grid confirms.
+    """
     preset = Preset.load('describing_function', ['plant.bending_stiffness=1.32',
                                                  'plant.damping=0.08'])
     sampled = sampled_spectrum(preset)

@@ -1,14 +1,20 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
 """
-The loop as it runs: the stepper under a moment held for each control period.
+The loop as the simulator runs it: its stepper under a moment held for each control period.
 
 The certificate's spectrum is that of the continuous-time closed loop. The simulator and the
 nodes apply the law once per control period T and hold it (a zero-order hold), and step the
-arm with the Störmer-Verlet scheme in between. When T is not small against the loop's fast
-modes, the two differ: derivative feedback held for one period stops damping when
-(b + k2) T / I_rho nears 2. The one-period map of the simulated loop, linearised at its rest
-point, is what a lockstep run (offline or over DDS) iterates, so its eigenvalues decide.
+arm with the Störmer-Verlet scheme on the preset's grid in between. The one-period map of that
+loop, linearised at its rest point, is what a lockstep run (offline or over DDS) iterates, so
+its eigenvalues decide what the simulator node does.
+
+That is a statement about the simulator at its grid and dt, not about the arm: when T is not
+small against the loop's fast modes, the modes that decide lie near the Nyquist frequency,
+where the grid and the stepper shift their frequencies, and the rate (even its sign) changes
+with nodes and dt. The arm's own sampled-data loop, converged, is
+:mod:`hyperarm_control.law.sampled_arm`; ``hyperarm certify`` reports both, as
+``sampled_data.arm`` and ``sampled_data.simulator``.
 """
 
 from dataclasses import dataclass, replace
@@ -54,6 +60,16 @@ class SampledSpectrum:
         """JSON form."""
         return {'control_period': self.period, 'spectral_radius': self.spectral_radius,
                 'abscissa': self.abscissa, 'stable': self.stable}
+
+
+INTEGRATOR = 'Störmer-Verlet'
+"""The simulator's time stepper, as reports name it."""
+
+
+def simulator_loop(preset: Preset) -> dict:
+    """Return which loop :func:`sampled_spectrum` describes: the simulator's grid and dt."""
+    return {'loop': 'simulator', 'integrator': INTEGRATOR, 'nodes': preset.grid.nodes,
+            'dt': preset.sim.dt}
 
 
 def sampled_spectrum(preset: Preset) -> SampledSpectrum:

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.records import figures
 from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
 from hyperarm_control.records.bag_writer import DROPPED_REPEATS
@@ -50,8 +51,13 @@ def resent_states(bag: Bag) -> int:
     return dropped + kept
 
 
-def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    """Return V(t) (3.13) on up to MAX_LYAPUNOV_SAMPLES states, with the applied moment."""
+def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return t and V(t) (3.13) on up to MAX_LYAPUNOV_SAMPLES states, with the applied moment.
+
+    V twice: of e = y - y_d, and about the rest point, of e - e* (e* the certificate's
+    closed_loop_final_e), the one that decays where q_d is no equilibrium.
+    """
     series = metrics['_series']
     t, q = series['t'], series['q']
     rows = np.unique(np.linspace(0, t.size - 1, min(t.size, MAX_LYAPUNOV_SAMPLES)).astype(int))
@@ -63,7 +69,10 @@ def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     weights = series['certificate'].weights
     value = lyapunov(weights, preset.arm.inertia_density, series['e'][rows],
                      series['e_dot'][rows], e_ddot)
-    return t[rows], value
+    e_rest = series['certificate'].equilibrium.closed_loop_final_e
+    about_rest = lyapunov(weights, preset.arm.inertia_density, series['e'][rows] - e_rest,
+                          series['e_dot'][rows], e_ddot)
+    return t[rows], value, about_rest
 
 
 def backbone_snapshots(preset, t: np.ndarray, q: np.ndarray, count: int = BACKBONE_SNAPSHOTS):
@@ -78,27 +87,40 @@ def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     series = metrics['_series']
     preset, t = series['preset'], series['t']
+    certificate = series['certificate']
     marks = _marks(series['changes'])
+    caption = figures.run_caption(preset)
+    # A live change of the law moves the rest point: the certificate's is the first law's.
+    law_changed = any(c.name in PDLaw.PARAMETERS for c in series['changes'])
     written = [
         figures.state_surface(out / 'state_surface.png', t, preset.grid.s, series['q'],
-                              preset.law.q_desired, f'q(t, s), {label}'),
+                              preset.law.q_desired, f'q(t, s), {label}',
+                              q_rest=None if law_changed else certificate.spectrum.equilibrium,
+                              caption=caption),
         figures.error_plot(out / 'error.png', t, series['e'], metrics['predicted_final_e'],
-                           f'e(t), {label}'),
+                           f'e(t), {label}', caption=caption),
         figures.moment_plot(out / 'moment.png', series['tm'], series['tau'],
-                            f'applied tendon moment, {label}'),
+                            f'applied tendon moment, {label}', preset=preset,
+                            first_state=(series['q'][0], series['v'][0]), caption=caption),
     ]
-    tv, value = lyapunov_series(metrics)
+    tv, value, about_rest = lyapunov_series(metrics)
+    e_rest = certificate.equilibrium.closed_loop_final_e
+    # Only a stable loop rests at e*: an unstable one is drawn about y_d alone.
+    rest = {} if law_changed or not certificate.stable or not np.isfinite(e_rest) else {
+        'v_rest': about_rest, 'e_rest': e_rest, 'alpha': certificate.weights.alpha}
+    rates = {'fitted': metrics['decay_rate'],
+             'certified e rate': metrics['certified_error_decay_rate']}
     written.append(figures.lyapunov_plot(
-        out / 'lyapunov.png', tv, value,
-        {'fitted': metrics['decay_rate'], 'certified': metrics['certified_error_decay_rate']},
-        f'V(t), {label}'))
+        out / 'lyapunov.png', tv, value, rates, f'V(t), {label}',
+        abscissa=metrics['certified_spectral_abscissa'], caption=caption, **rest))
     curves, desired = backbone_snapshots(preset, t, series['q'])
     written.append(figures.backbone_plot(out / 'backbone.png', curves, desired,
-                                         f'backbone snapshots, {label}'))
+                                         f'backbone snapshots, {label}', caption=caption))
     if marks:
         written.append(figures.compare_plot(out / 'error_changes.png',
                                             [(label, t, series['e'], marks)],
-                                            f'e(t) and live parameter changes, {label}'))
+                                            f'e(t) and live parameter changes, {label}',
+                                            caption=caption))
     return written
 
 

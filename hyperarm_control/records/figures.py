@@ -1,110 +1,325 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""Figures in the style of the paper's Figure 6 (q(t, s) surface) and Figure 7 (e(t))."""
+"""
+Figures of one run: Figure 6 (q(t, s)) and Figure 7 (e(t)) of the paper, tau, V, backbones.
+
+Every figure labels its axes with units and can carry a caption line with the preset and its
+key constants (:func:`run_caption`), so that a figure read on its own says what was run.
+"""
 
 from pathlib import Path
+import textwrap
 
+from hyperarm_control.law.metrics import settling_time
 import matplotlib
+from matplotlib import colors
 from matplotlib.figure import Figure
 import numpy as np
 
 MAX_SURFACE_ROWS = 150
 MAX_SURFACE_COLS = 60
+SETTLING_BAND = 0.02
+"""The band of the printed settling time (metrics.settling_time's default)."""
+SYMLOG_ABOVE = 4.0 * np.pi
+"""|q| [rad] past which the state surface goes symlog: two turns of the slope is no shape of
+an arm any more but a blow-up, whose growth a linear axis would flatten into a wall."""
+SYMLOG_LINEAR = np.pi
+"""Below this |q| [rad] the symlog axis stays linear: the range of a real shape."""
+CAPTION_WIDTH = 120
+DPI = 110
 
 
-def _finish(fig: Figure, ax, path: Path, xlabel: str, ylabel: str, title: str,
-            legend: bool = True, **grid) -> Path:
-    """Label, lay out and save a 2-D figure."""
+def run_caption(preset) -> str:
+    """Return one line naming the preset and the constants a reader of a run's figure needs."""
+    g, a, d = preset.gains, preset.arm, preset.desired
+    gravity = f'rho_g {a.rho_g:g} N/m ({a.gravity_model})' if a.rho_g else 'no gravity'
+    return (f'{Path(preset.source).stem}: k1 {g.k1:g}, k2 {g.k2:g}, tau_d {g.tau_d:g} N m, '
+            f'tau_limit {g.tau_limit:g} N m, q_d = {d.amplitude:g} cos({d.wavenumber:g} s) '
+            f'rad; l {a.length:g} m, EI {a.bending_stiffness:g} N m^2, I_rho '
+            f'{a.inertia_density:g} kg m, b {a.damping:g}, c {a.elastic:g}, {gravity}')
+
+
+def _lay_out(fig: Figure, caption: str = '') -> Figure:
+    """Add the caption under the axes and lay the figure out."""
+    lines = textwrap.wrap(caption, CAPTION_WIDTH) if caption else []
+    if lines:
+        fig.text(0.01, 0.01, '\n'.join(lines), fontsize=7.5, color='0.25', va='bottom')
+    height = fig.get_figheight()
+    fig.tight_layout(rect=(0.0, (0.14 * len(lines) + 0.05) / height if lines else 0.0,
+                           1.0, 1.0))
+    return fig
+
+
+def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` to ``path`` at the project's dpi; return the path."""
+    path = Path(path)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _finish(fig: Figure, ax, xlabel: str, ylabel: str, title: str, legend: bool = True,
+            caption: str = '', **grid) -> Figure:
+    """Label and lay out a 2-D figure."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3, **grid)
     if legend:
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _lay_out(fig, caption)
 
 
 def _thin(n: int, most: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(int))
 
 
-def state_surface(path: Path, t: np.ndarray, s: np.ndarray, q: np.ndarray,
-                  q_desired: np.ndarray | None = None, title: str = '') -> Path:
-    """Figure 6: the slope q(t, s) as a surface; q_d as a line on the far edge."""
+def diverging(q: np.ndarray) -> bool:
+    """Whether ``q`` reaches values no arm's shape has, :data:`SYMLOG_ABOVE`: a blow-up."""
+    finite = np.asarray(q)[np.isfinite(q)]
+    return bool(finite.size) and float(np.abs(finite).max()) > SYMLOG_ABOVE
+
+
+def state_surface_figure(t: np.ndarray, s: np.ndarray, q: np.ndarray,
+                         q_desired: np.ndarray | None = None, title: str = '', *,
+                         q_rest: np.ndarray | None = None, caption: str = '') -> Figure:
+    """
+    Draw Figure 6: q(t, s) as a surface with a colour bar, and the shapes it runs between.
+
+    The right panel sets q(0, s) and q(T, s) beside q_d(s) (and the closed loop's
+    equilibrium q*(s), when given: where a stable loop settles, which is not q_d where q_d is
+    no equilibrium), where nothing can hide them; on the surface, q_d is drawn
+    on the far edge t = T, over the surface. A run that blows up (:func:`diverging`) gets a
+    symlog q axis and colour scale, linear below :data:`SYMLOG_LINEAR`.
+    """
     rows, cols = _thin(t.size, MAX_SURFACE_ROWS), _thin(s.size, MAX_SURFACE_COLS)
     tt, ss = np.meshgrid(t[rows], s[cols], indexing='ij')
-    fig = Figure(figsize=(7.5, 5.5))
-    ax = fig.add_subplot(projection='3d')
-    ax.plot_surface(ss, tt, q[np.ix_(rows, cols)], cmap='viridis', linewidth=0,
-                    antialiased=True, rstride=1, cstride=1)
+    shown = q[np.ix_(rows, cols)]
+    symlog = diverging(q)
+    finite = shown[np.isfinite(shown)]
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
     if q_desired is not None:
-        ax.plot(s, np.full_like(s, t[-1]), q_desired, color='crimson', lw=2, label='q_d(s)')
-        ax.legend(loc='upper left')
+        low, high = min(low, float(np.min(q_desired))), max(high, float(np.max(q_desired)))
+    norm = colors.SymLogNorm(SYMLOG_LINEAR, vmin=low, vmax=high) if symlog else \
+        colors.Normalize(low, high)
+    fig = Figure(figsize=(12.0, 5.6))
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.55, 1.0))
+    ax = fig.add_subplot(grid[0], projection='3d')
+    # Drawn in call order, not by depth, so that q_d on the far edge stays over the surface.
+    ax.computed_zorder = False
+    surface = ax.plot_surface(ss, tt, shown, cmap='viridis', norm=norm, linewidth=0,
+                              antialiased=True, rstride=1, cstride=1)
+    if q_desired is not None:
+        ax.plot(s, np.full_like(s, t[-1]), q_desired, color='crimson', lw=2.5,
+                label='q_d(s), drawn at t = T')
+        ax.legend(loc='upper left', fontsize=8)
+    if symlog:
+        ax.set_zscale('symlog', linthresh=SYMLOG_LINEAR)
+    fig.colorbar(surface, ax=ax, shrink=0.6, pad=0.08,
+                 label='q [rad]' + (' (symlog)' if symlog else ''))
     ax.set_xlabel('s [m]')
     ax.set_ylabel('t [s]')
-    ax.set_zlabel('q [rad]')
+    ax.set_zlabel('q [rad]' + (' (symlog)' if symlog else ''))
     ax.set_title(title or 'State evolution q(t, s)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    shapes = fig.add_subplot(grid[1])
+    shapes.plot(s, q[0], color='0.5', lw=1.2, label=f'q(0, s), t = {t[0]:.3g} s')
+    shapes.plot(s, q[-1], color='tab:blue', lw=1.8, label=f'q(T, s), T = {t[-1]:.3g} s')
+    if q_desired is not None:
+        shapes.plot(s, q_desired, color='crimson', ls='--', lw=1.8, label='q_d(s), desired')
+    if q_rest is not None:
+        shapes.plot(s, q_rest, color='black', ls=':', lw=1.5,
+                    label="q*(s), the closed loop's equilibrium")
+    if symlog:
+        shapes.set_yscale('symlog', linthresh=SYMLOG_LINEAR)
+    shapes.set_xlabel('s [m]')
+    shapes.set_ylabel('q [rad]' + (' (symlog)' if symlog else ''))
+    shapes.set_title('first and last shape, against q_d', fontsize=10)
+    shapes.grid(True, alpha=0.3)
+    shapes.legend(fontsize=8)
+    return _lay_out(fig, caption)
 
 
-def error_plot(path: Path, t: np.ndarray, e: np.ndarray, predicted_final: float | None = None,
-               title: str = '') -> Path:
-    """Figure 7: the weighted tracking error e(t), with the steady value the model predicts."""
-    fig = Figure(figsize=(7.0, 4.0))
+def settling_band(t: np.ndarray, e: np.ndarray, band: float = SETTLING_BAND
+                  ) -> tuple[float, float, float]:
+    """
+    Return (e_final, half width, settling time) of the band that settling_time measures.
+
+    The band is e_final +- band x max |e - e_final|, e_final the last sample: the rule of
+    :func:`~hyperarm_control.law.metrics.settling_time`, so the marker is the printed time.
+    """
+    deviation = np.abs(e - e[-1])
+    return float(e[-1]), float(band * deviation.max()), settling_time(t, e, band)
+
+
+def error_figure(t: np.ndarray, e: np.ndarray, predicted_final: float | None = None,
+                 title: str = '', *, band: float = SETTLING_BAND, caption: str = '') -> Figure:
+    """
+    Draw Figure 7: e(t) with its settling band and time, and the steady value predicted.
+
+    The lower panel is a close-up of the band, where the settling is decided and where the
+    measured and the predicted steady e can be told apart. A run whose e leaves the band up
+    to its last sample (one that diverges, or is cut short) has not settled: it gets no band
+    and no marker, and the figure says so, as the settling time's rule would put both at
+    its end.
+    """
+    fig = Figure(figsize=(7.5, 5.6))
+    whole, close = fig.subplots(2, 1, sharex=True, height_ratios=(2.0, 1.2))
+    final, half, settled = settling_band(t, e, band)
+    unsettled = t.size > 1 and settled >= (t[-1] - t[0]) * (1.0 - 1e-12)
+    predicted = predicted_final is not None and np.isfinite(predicted_final)
+    for ax in (whole, close):
+        if not unsettled:
+            ax.axhspan(final - half, final + half, color='tab:green', alpha=0.18, lw=0,
+                       label=f'{band * 100:g} % band: e_final {final:+.4g} ± {half:.3g} rad m')
+        ax.plot(t, e, lw=1.5, color='tab:blue', label='e(t)')
+        ax.axhline(0.0, color='0.5', lw=0.8)
+        if predicted:
+            ax.axhline(predicted_final, color='crimson', ls='--', lw=1,
+                       label=f'predicted steady e = {predicted_final:+.4g} rad m')
+        if np.isfinite(settled) and not unsettled:
+            ax.axvline(t[0] + settled, color='tab:green', ls=':', lw=1.5,
+                       label=f'settling time ({band * 100:g} %) {settled:.3g} s')
+        ax.grid(True, alpha=0.3)
+        ax.set_ylabel('e [rad m]')
+    if unsettled:
+        close.set_title(f'not settled: e leaves its {band * 100:g} % band up to the last '
+                        'sample', fontsize=9)
+    else:
+        span = max(half, 1e-12)
+        if predicted and abs(predicted_final - final) <= 10.0 * span:
+            span = max(span, abs(predicted_final - final))  # both steady values in view
+        close.set_ylim(final - 4.0 * span, final + 4.0 * span)
+        close.set_title(f'close-up of the {band * 100:g} % band', fontsize=9)
+    close.set_xlabel('t [s]')
+    whole.set_title(title or 'Tracking weighted error e(t)')
+    whole.legend(fontsize=8)
+    return _lay_out(fig, caption)
+
+
+def _initial_answer(preset, q: np.ndarray, v: np.ndarray) -> tuple[float, str]:
+    """Return the law's moment for the state (q, v) at t = 0, and its terms in (3.3), as text."""
+    law = preset.law
+    g = law.gains
+    base = -preset.arm.bending_stiffness * law.output.base_slope * (q[0] - law.q_desired[0])
+    e0 = float(law.error(q))
+    e_dot0 = float(law.output(v))
+    value = float(law(q, v))
+    text = (f't = 0: the arm starts away from q_d (e(0) = {e0:+.3g} rad m, q(0, 0) - q_d(0) '
+            f'= {q[0] - law.q_desired[0]:+.3g} rad), and (3.3) answers tau_d '
+            f'({g.tau_d:+.3g}) - EI w_s(0) (q(0, 0) - q_d(0)) ({base:+.3g}) - k1 e(0) '
+            f'({-g.k1 * e0:+.3g})' + (f' - k2 e_t(0) ({-g.k2 * e_dot0:+.3g})' if e_dot0 else '')
+            + f' = {value:.4g} N m: a real step, which decays with e')
+    return value, text
+
+
+def moment_figure(t: np.ndarray, tau: np.ndarray, title: str = '', *, preset=None,
+                  first_state: tuple[np.ndarray, np.ndarray] | None = None,
+                  caption: str = '') -> Figure:
+    """
+    Plot the tip moment tau(t) actually applied, with ±tau_limit and tau_d from ``preset``.
+
+    With the preset, the moment at t = 0 is explained, not cut: the law's answer to the
+    first state (``first_state`` (q, q_t), by default the preset's initial state), term by
+    term of (3.3), and a first sample equal to the safe moment, which the simulator reports
+    with the initial state before the controller's first answer.
+    """
+    fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
-    ax.plot(t, e, lw=1.5, label='e(t)')
-    ax.axhline(0.0, color='0.5', lw=0.8)
-    if predicted_final is not None and np.isfinite(predicted_final):
-        ax.axhline(predicted_final, color='crimson', ls='--', lw=1,
-                   label=f'predicted steady e = {predicted_final:.4g}')
-    ax.set_xlabel('t [s]')
-    ax.set_ylabel('e [rad m]')
-    ax.set_title(title or 'Tracking weighted error e(t)')
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    ax.plot(t, tau, lw=1.2, color='tab:blue', label='tau(t), applied')
+    notes = []
+    if preset is not None:
+        g = preset.gains
+        for sign in (1.0, -1.0):
+            ax.axhline(sign * g.tau_limit, color='crimson', ls='--', lw=1.0,
+                       label=f'±tau_limit = ±{g.tau_limit:g} N m' if sign > 0 else None)
+        ax.axhline(g.tau_d, color='0.4', ls=':', lw=1.0, label=f'tau_d = {g.tau_d:g} N m')
+        if tau.size:
+            if first_state is None:
+                initial = preset.initial_state()
+                first_state = (initial.q, initial.v)
+            answer, text = _initial_answer(preset, *first_state)
+            ax.plot([0.0], [answer], 'o', ms=6, mfc='none', mec='black',
+                    label=f'the law at t = 0: {answer:.4g} N m')
+            notes.append(text)
+            safe = float(preset.values.get('safe_moment', np.nan))
+            if tau.size > 1 and t[0] <= 0.0 and np.isclose(tau[0], safe) \
+                    and not np.isclose(tau[0], answer):
+                ax.plot([t[0]], [tau[0]], 's', ms=5, color='0.3',
+                        label=f'first sample: safe moment {safe:g} N m')
+                notes.append('the first sample is the safe moment, reported with the initial '
+                             "state before the controller's first answer")
+    text = '; '.join(notes + ([caption] if caption else []))
+    return _finish(fig, ax, 't [s]', 'tau [N m]', title or 'Tendon moment tau(t)',
+                   caption=text)
 
 
-def moment_plot(path: Path, t: np.ndarray, tau: np.ndarray, title: str = '') -> Path:
-    """Plot the tip moment tau(t) actually applied."""
-    fig = Figure(figsize=(7.0, 3.5))
+def rest_point_floor(alpha: float, e_rest: float) -> float:
+    """Return V's limit about y_d when e settles at e_rest: 1/2 alpha e_rest^2, (3.13)."""
+    return 0.5 * alpha * e_rest ** 2
+
+
+def lyapunov_figure(t: np.ndarray, v: np.ndarray, rates: dict[str, float],
+                    title: str = '', *, v_rest: np.ndarray | None = None,
+                    e_rest: float | None = None, alpha: float | None = None,
+                    abscissa: float | None = None, caption: str = '') -> Figure:
+    """
+    Plot V(t) of (3.13) on a log scale, with the slopes V(0) exp(-2 rate t) of ``rates``.
+
+    ``v`` is V of e = y - y_d. The loop does not rest at y_d where q_d is no equilibrium: e
+    tends to e_rest, and ``v`` to 1/2 alpha e_rest^2, a floor no decay rate goes through.
+    ``v_rest``, V of e - e_rest (the same weights), is then the curve that decays: it is
+    drawn, and the slopes start from its V(0); give it for a stable loop only, as an unstable
+    one rests nowhere. A rate is the decay of e's own dynamics (the
+    certificate's, or fitted): not a bound on V, as the bending modes feed e (through
+    gravity, and weakly through the grid) and decay at the full loop's ``abscissa`` only;
+    its slope is drawn through the late peaks of V.
+    """
+    fig = Figure(figsize=(10.5, 4.8))
     ax = fig.add_subplot()
-    ax.plot(t, tau, lw=1.2)
-    ax.set_xlabel('t [s]')
-    ax.set_ylabel('tau [N m]')
-    ax.set_title(title or 'Tendon moment tau(t)')
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
-
-
-def lyapunov_plot(path: Path, t: np.ndarray, v: np.ndarray, rates: dict[str, float],
-                  title: str = '') -> Path:
-    """Plot V(t) on a log scale with exponential envelopes V(0) exp(-2 rate t)."""
-    fig = Figure(figsize=(7.0, 4.0))
-    ax = fig.add_subplot()
-    positive = v > 0
-    ax.semilogy(t[positive], v[positive], lw=1.5, label='V(t) (3.13)')
+    notes = []
+    main = v if v_rest is None else v_rest
+    positive = main > 0
+    if v_rest is not None:
+        label = 'V about y_d (e = y - y_d)'
+        ax.semilogy(t[v > 0], v[v > 0], color='0.6', lw=1.0, label=label)
+        if e_rest is not None and alpha is not None and e_rest != 0.0:
+            floor = rest_point_floor(alpha, e_rest)
+            ax.axhline(floor, color='0.45', ls='-.', lw=0.9,
+                       label=f'½ α e*² = {floor:.2g}: its floor, e* = {e_rest:+.3g} rad m')
+            notes.append(f'the loop rests at e* = {e_rest:+.4g} rad m, not at e = 0: V about '
+                         'y_d stops at ½ α e*²; V about the rest point uses e - e*')
+    ax.semilogy(t[positive], main[positive], lw=1.5, color='tab:blue',
+                label='V(t) (3.13)' + (' about the rest point (e - e*)' if v_rest is not None
+                                       else ''))
     if positive.any():
-        v0 = v[positive][0]
-        for label, rate in rates.items():
+        v0 = main[positive][0]
+        for (label, rate), style in zip(rates.items(), ('--', (0, (5, 2, 1, 2)), '-.')):
             if np.isfinite(rate):
-                ax.semilogy(t, v0 * np.exp(-2.0 * rate * (t - t[0])), ls='--', lw=1,
-                            label=f'V(0) exp(-2 x {rate:.3g} t), {label}')
-        ax.set_ylim(bottom=max(v[positive].min(), v0 * 1e-12))
-    return _finish(fig, ax, path, 't [s]', 'V', title or 'Lyapunov function V(t)',
-                   which='both')
+                ax.semilogy(t, v0 * np.exp(-2.0 * rate * (t - t[0])), ls=style, lw=1,
+                            label=f'V(0) exp(-2 × {rate:.3g} t), {label}')
+        if abscissa is not None and np.isfinite(abscissa) and abscissa < 0.0:
+            late = positive & (t >= t[0] + 0.5 * (t[-1] - t[0]))
+            if late.any():
+                scale = np.max(main[late] * np.exp(-2.0 * abscissa * (t[late] - t[0])))
+                ax.semilogy(t, scale * np.exp(2.0 * abscissa * (t - t[0])), ls=':',
+                            color='black', lw=1.2,
+                            label=f'slope exp(-2 × {-abscissa:.3g} t): full loop abscissa')
+        # Up past V's largest value: a V that is no Lyapunov function can rise above V(0).
+        ax.set_ylim(bottom=max(main[positive].min(), v0 * 1e-12) / 2.0,
+                    top=3.0 * max(v0, main[positive].max()))
+    notes.append("the rates are decay rates of e's own dynamics, not bounds on V: the bending "
+                 'modes feed e (through gravity, and weakly through the grid) and set its late '
+                 "decay, at the full loop's abscissa")
+    text = '; '.join(notes + ([caption] if caption else []))
+    # Beside the axes: inside, it covers the late decay, which is what the figure is about.
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    # (3.13) weighs terms of different units by alpha, beta, gamma: V has no unit of its own
+    return _finish(fig, ax, 't [s]', 'V of (3.13), certificate weights',
+                   title or 'Lyapunov function V(t)', legend=False, caption=text, which='both')
 
 
-def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]],
-                  desired: tuple[np.ndarray, np.ndarray] | None = None, title: str = '') -> Path:
+def backbone_figure(curves: list[tuple[float, np.ndarray, np.ndarray]],
+                    desired: tuple[np.ndarray, np.ndarray] | None = None, title: str = '',
+                    *, caption: str = '') -> Figure:
     """Plot backbone snapshots r(s) = (x, z) at the given times, with q_d's backbone."""
     fig = Figure(figsize=(5.5, 6.0))
     ax = fig.add_subplot()
@@ -115,12 +330,12 @@ def backbone_plot(path: Path, curves: list[tuple[float, np.ndarray, np.ndarray]]
         ax.plot(*desired, color='crimson', ls='--', lw=1.5, label='q_d')
     ax.plot([0.0], [0.0], 'ks', label='base')
     ax.set_aspect('equal', adjustable='datalim')
-    return _finish(fig, ax, path, 'x [m]', 'z [m]', title or 'Backbone snapshots')
+    return _finish(fig, ax, 'x [m]', 'z [m]', title or 'Backbone snapshots',
+                   caption=caption)
 
 
-def compare_plot(path: Path,
-                 runs: list[tuple[str, np.ndarray, np.ndarray, list[tuple[float, str]]]],
-                 title: str = '') -> Path:
+def compare_figure(runs: list[tuple[str, np.ndarray, np.ndarray, list[tuple[float, str]]]],
+                   title: str = '', *, caption: str = '') -> Figure:
     """Overlay e(t) of several runs; vertical lines mark each run's (time, change)."""
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
@@ -130,4 +345,35 @@ def compare_plot(path: Path,
             ax.axvline(mark, color=line.get_color(), ls=':', lw=1.2,
                        label=f'{label}: {change} at t = {mark:.3g} s')
     ax.axhline(0.0, color='0.5', lw=0.8)
-    return _finish(fig, ax, path, 't [s]', 'e [rad m]', title or 'e(t), compared')
+    return _finish(fig, ax, 't [s]', 'e [rad m]', title or 'e(t), compared',
+                   caption=caption)
+
+
+def state_surface(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`state_surface_figure` to ``path``; return the path."""
+    return save(state_surface_figure(*args, **kwargs), path)
+
+
+def error_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`error_figure` to ``path``; return the path."""
+    return save(error_figure(*args, **kwargs), path)
+
+
+def moment_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`moment_figure` to ``path``; return the path."""
+    return save(moment_figure(*args, **kwargs), path)
+
+
+def lyapunov_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`lyapunov_figure` to ``path``; return the path."""
+    return save(lyapunov_figure(*args, **kwargs), path)
+
+
+def backbone_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`backbone_figure` to ``path``; return the path."""
+    return save(backbone_figure(*args, **kwargs), path)
+
+
+def compare_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`compare_figure` to ``path``; return the path."""
+    return save(compare_figure(*args, **kwargs), path)

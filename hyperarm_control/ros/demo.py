@@ -30,6 +30,7 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.records.analyze import analyze_bag
+from hyperarm_control.records.animation import animate_run
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.run_analysis import AnalysisError, public
 from hyperarm_sim.config.params import section_key
@@ -49,6 +50,9 @@ STARTUP_TIMEOUT_S = 120.0
 TRACKING_DRAINED_S = 0.5
 """After a lockstep run, tracking silent this long means the last sample has arrived [s]."""
 STOP_GRACE_S = 10.0
+DEMO_ANIMATION_FPS = 10.0
+"""Frame rate of the demo's backbone.gif: 101 frames for the 10 s default, about 10 s
+to draw on the 2-core VM."""
 CONTROLLER_TOPICS = ('/' + COMMAND, '/' + TRACKING)
 
 
@@ -205,14 +209,12 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
     watcher = _Watcher(env, lockstep, track)
     seen = watcher.seen
     try:
+        # The recorder and the controller start together; the simulator once the recorder
+        # is seen to follow the controller: DDS discovery here can take up to 3 s, and the
+        # simulator starts stepping as soon as its own two readers are there.
         if record:
-            # The recorder first, then the controller, then the simulator, each once the
-            # recorder is seen to follow the one before: DDS discovery here can take up to
-            # 3 s, and the simulator starts stepping as soon as its own two readers are there.
             recorder.append(_start('hyperarm_control.ros.recorder_node', layers, env,
                                    run_dir / 'recorder.log'))
-            watcher.spin_until(lambda: RECORDER_NODE in watcher.node.get_node_names(),
-                               STARTUP_TIMEOUT_S, recorder, 'the recorder to start')
         procs.append(_start('hyperarm_control.ros.controller_node', layers, env,
                             run_dir / 'controller.log'))
         # The simulator holds the first state until its readers are there (the recorder's
@@ -286,6 +288,8 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
         print(f'hyperarm demo: warning: {warning}', file=sys.stderr)
     summary = summarise_bag(public(metrics), seen, lockstep)
     summary['bag'] = str(run_dir)
+    # The bag's analysis is at hand: the animation costs no second read of the bag.
+    animate_run(run_dir / 'backbone.gif', metrics, DEMO_ANIMATION_FPS, run_dir.name)
     return summary
 
 

@@ -5,13 +5,15 @@ The gain map as a picture: the full loop's spectral abscissa over (k1, k2), and 
 
 Left: the abscissa on a diverging colour scale centred at 0 (blue decays, red grows), with
 the boundaries of the full loop's stability (abscissa = 0), the exact error dynamics and
-Theorem 1's hypotheses drawn over it, and the preset's own gains marked. Right: the simulated
-2 % settling time of e on its sub-grid, grey where the loop is unstable or was not run.
+Theorem 1's hypotheses drawn over it, and the preset's own gains marked. A map that is stable
+(or unstable) throughout gets only that half of the scale, so the colour bar never shows a
+value that no point has. Right: the simulated 2 % settling time of e on its sub-grid, grey
+where the loop is unstable or was not run.
 """
 
 from pathlib import Path
 
-from hyperarm_control.study.gain_map import GainMap, SETTLING_MAX_S
+from hyperarm_control.study.gain_map import GainMap, SETTLING_MAX_S, SETTLING_MIN_S
 from matplotlib import colormaps, colors
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -53,20 +55,22 @@ def _draw_boundaries(ax, gain_map: GainMap) -> list[Line2D]:
 
     The full loop's edge is the 0 contour of the sampled abscissa. The condition regions are
     quadrants k1 > k1_min, k2 > k2_min, drawn from their closed-form corners, so a coarse
-    grid does not cut them.
+    grid does not cut them, and only where they cross the map's cells.
     """
     k1, k2 = gain_map.k1, gain_map.k2
+    box = (_edges(k1)[[0, -1]], _edges(k2)[[0, -1]])
     corners = _corners(gain_map)
     handles = []
     for key, colour, style, width, label in BOUNDARIES:
         field = _fields(gain_map)[key]
         inside = int(np.sum(field > 0.0))
+        if key in corners:
+            label = f'{label}: {_corner_text(key, corners[key])}'
         if not 0 < inside < field.size:
             label = f'{label} ({"everywhere" if inside else "nowhere"} here)'
         elif key in corners:
-            low1, low2 = corners[key]
-            ax.plot([low1, low1, k1[-1]], [k2[-1], low2, low2], color=colour, ls=style,
-                    lw=width)
+            for xs, ys in _quadrant_edges(corners[key], box):
+                ax.plot(xs, ys, color=colour, ls=style, lw=width)
         else:
             ax.contour(k1, k2, field.T, levels=[0.0], colors=[colour], linestyles=[style],
                        linewidths=width)
@@ -74,6 +78,30 @@ def _draw_boundaries(ax, gain_map: GainMap) -> list[Line2D]:
     ax.set_xlim(_edges(k1)[0], _edges(k1)[-1])
     ax.set_ylim(_edges(k2)[0], _edges(k2)[-1])
     return handles
+
+
+def _corner_text(key: str, corner: tuple[float, float]) -> str:
+    """Name the corner's values, so the legend says where the boundary lies."""
+    low1, low2 = corner
+    return f'k1 > {low1:.4g}' if key == 'remark2' else f'k1 > {low1:.4g}, k2 > {low2:.4g}'
+
+
+def _quadrant_edges(corner: tuple[float, float], box) -> list[tuple[list, list]]:
+    """
+    Return the parts of the edge of k1 > corner[0], k2 > corner[1] inside ``box``.
+
+    ``box`` is ((k1 low, k1 high), (k2 low, k2 high)), the map's cell edges. An edge that lies
+    outside the map is not drawn: a line beyond the cells would mark a boundary the map does
+    not show (and axis limits set later would move it into view).
+    """
+    (k1_low, k1_high), (k2_low, k2_high) = box
+    low1, low2 = corner
+    parts = []
+    if k1_low <= low1 <= k1_high and low2 < k2_high:
+        parts.append(([low1, low1], [max(low2, k2_low), k2_high]))
+    if k2_low <= low2 <= k2_high and low1 < k1_high:
+        parts.append(([max(low1, k1_low), k1_high], [low2, low2]))
+    return parts
 
 
 def _draw_sampled(ax, gain_map: GainMap) -> list[Line2D]:
@@ -107,26 +135,66 @@ def _mark_preset(ax, gain_map: GainMap) -> Line2D:
     return Line2D([], [], marker='*', ms=12, color='gold', mec='black', ls='none', label=label)
 
 
-def _abscissa_norm(values: np.ndarray) -> colors.Normalize:
+def _abscissa_scale(values: np.ndarray
+                    ) -> tuple[colors.Normalize, colors.Colormap, np.ndarray]:
+    """
+    Return the norm, colour map and colour bar ticks of the abscissa.
+
+    Stable and unstable points both: the diverging map centred at 0, each half with its own
+    ticks, as the halves span very different ranges. One sign only: that half alone, from 0,
+    so no tick names a value of the other sign.
+    """
     low, high = float(np.min(values)), float(np.max(values))
-    span = max(abs(low), abs(high), 1e-12)
-    return colors.TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3 * span),
-                               vmax=max(high, 1e-3 * span))
+    diverging = colormaps['RdBu_r']
+    if low < 0.0 < high:
+        norm = colors.TwoSlopeNorm(vcenter=0.0, vmin=low, vmax=high)
+        ticks = np.unique(np.concatenate([np.linspace(low, 0.0, 3), np.linspace(0.0, high, 4)]))
+        return norm, diverging, ticks
+    if high <= 0.0:
+        low = min(low, -1e-12)
+        half = colors.ListedColormap(diverging(np.linspace(0.0, 0.5, 128)), 'RdBu_r_stable')
+        return colors.Normalize(low, 0.0), half, np.linspace(low, 0.0, 4)
+    high = max(high, 1e-12)
+    half = colors.ListedColormap(diverging(np.linspace(0.5, 1.0, 128)), 'RdBu_r_unstable')
+    return colors.Normalize(0.0, high), half, np.linspace(0.0, high, 4)
 
 
-def gain_map_figure(gain_map: GainMap, title: str = '') -> Figure:
+def _settling_title(gain_map: GainMap) -> str:
+    """Say what was run (how many runs, how long) and on which gains."""
+    settling = gain_map.settling
+    s1, s2 = settling.stride
+    n1, n2 = len(gain_map.k1), len(gain_map.k2)
+    sub1, sub2 = len(range(0, n1, s1)), len(range(0, n2, s2))
+    runs = int(settling.simulated.sum())
+    if (s1, s2) == (1, 1):
+        where = f'at the stable pairs of the {n1} x {n2} map'
+    else:
+        where = (f'at the stable pairs of a {sub1} x {sub2} sub-grid (every {_nth(s1)}k1, '
+                 f'every {_nth(s2)}k2 of the {n1} x {n2} map)')
+    return (f'simulated settling of e: {runs} run{"" if runs == 1 else "s"} of '
+            f'{SETTLING_MIN_S:g} to {SETTLING_MAX_S:g} s,\n{where}\n(grey: unstable, off the '
+            f'sub-grid, too slow for a {SETTLING_MAX_S:g} s run, or saturated)')
+
+
+def _nth(stride: int) -> str:
+    """Return '3rd ' for 3, '' for 1: 'every 3rd k1', 'every k1'."""
+    if stride == 1:
+        return ''
+    suffix = 'th' if 10 <= stride % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(
+        stride % 10, 'th')
+    return f'{stride}{suffix} '
+
+
+def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '') -> Figure:
     """Return the heat map (and the settling panel when settling was simulated)."""
     panels = 2 if gain_map.settling is not None else 1
-    fig = Figure(figsize=(6.6 * panels + 0.4, 5.6))
+    fig = Figure(figsize=(6.6 * panels + 0.4, 5.6 + (0.3 if caption else 0.0)))
     axes = [fig.add_subplot(1, panels, p + 1) for p in range(panels)]
     k1, k2 = gain_map.k1, gain_map.k2
     ax = axes[0]
-    norm = _abscissa_norm(gain_map.grid.abscissa)
-    mesh = ax.pcolormesh(_edges(k1), _edges(k2), gain_map.grid.abscissa.T, cmap='RdBu_r',
+    norm, cmap, ticks = _abscissa_scale(gain_map.grid.abscissa)
+    mesh = ax.pcolormesh(_edges(k1), _edges(k2), gain_map.grid.abscissa.T, cmap=cmap,
                          norm=norm, shading='flat')
-    # each half of the scale gets its own ticks: the two halves span very different ranges
-    ticks = np.unique(np.concatenate([np.linspace(norm.vmin, 0.0, 3),
-                                      np.linspace(0.0, norm.vmax, 4)]))
     bar = fig.colorbar(mesh, ax=ax, ticks=ticks,
                        label='spectral abscissa of the full loop [1/s]')
     bar.ax.set_yticklabels([f'{t:+.3g}' for t in ticks])
@@ -146,24 +214,27 @@ def gain_map_figure(gain_map: GainMap, title: str = '') -> Figure:
         field = _fields(gain_map)['abscissa']
         if 0 < np.sum(field > 0.0) < field.size:
             right.contour(k1, k2, field.T, levels=[0.0], colors=['black'], linewidths=3.2)
-        right.set_title(f'simulated settling of e: {int(settling.simulated.sum())} runs on '
-                        f'every {s1} x {s2} gains\n(grey: unstable, off the sub-grid, too '
-                        f'slow for a {SETTLING_MAX_S:g} s run, or saturated)', fontsize=10)
+        right.set_title(_settling_title(gain_map), fontsize=9)
         _mark_preset(right, gain_map)
     for axis in axes:
         axis.set_xlabel('k1 [N m/(rad m)]')
         axis.set_ylabel('k2 [N m s/(rad m)]')
         axis.set_xlim(_edges(k1)[[0, -1]])
         axis.set_ylim(_edges(k2)[[0, -1]])
-    fig.legend(handles=handles, loc='lower center', ncol=3, fontsize=8, frameon=False)
+    bottom = 0.0
+    if caption:
+        fig.text(0.01, 0.01, caption, fontsize=7.5, color='0.25', va='bottom')
+        bottom = 0.04
+    fig.legend(handles=handles, loc='lower center', ncol=3, fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, bottom))
     fig.suptitle(title or f'gain map of {Path(gain_map.source).stem}', fontsize=12)
-    fig.tight_layout(rect=(0.0, 0.09, 1.0, 1.0))
+    fig.tight_layout(rect=(0.0, bottom + 0.09, 1.0, 1.0))
     return fig
 
 
-def save_gain_map(path: Path, gain_map: GainMap, title: str = '') -> Path:
+def save_gain_map(path: Path, gain_map: GainMap, title: str = '', caption: str = '') -> Path:
     """Write the gain map figure to ``path`` (PNG at 110 dpi); return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    gain_map_figure(gain_map, title).savefig(path, dpi=110)
+    gain_map_figure(gain_map, title, caption).savefig(path, dpi=110)
     return path

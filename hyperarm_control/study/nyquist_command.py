@@ -181,11 +181,11 @@ def _write_figures(args, constants, segments, k2_results, h_label) -> list[str]:
     stem = Path(args.params).stem
     first = figures.polar_figure(
         segments, [f'n = {r.segments}' for r in segments],
-        f'Figure 4: G_SA(j w) of (3.29), {stem}, k1 = {constants.k1:g}, k2 = {constants.k2:g},'
+        f'Figure 4: G_SA(jω) of (3.29), {stem}, k1 = {constants.k1:g}, k2 = {constants.k2:g},'
         f' h_G1 = {h_label}')
     second = figures.polar_figure(
         k2_results, [f'k2 = {r.k2:g}' for r in k2_results],
-        f'Figure 5: G_SA(j w), 2-segment arm, k2 varied, {stem}, k1 = {constants.k1:g}, '
+        f'Figure 5: G_SA(jω), 2-segment arm, k2 varied, {stem}, k1 = {constants.k1:g}, '
         f'h_G1 = {h_label}')
     path5 = args.plot_k2 if args.plot_k2 is not None else _figure5_path(args.plot)
     return [str(figures.save(first, args.plot)), str(figures.save(second, path5))]

@@ -112,7 +112,8 @@ def uncertainty_report(preset, args) -> dict | None:
     """Return the worst case over the --uncertainty box as a JSON dict; None without one."""
     if not getattr(args, 'uncertainty', None):
         return None
-    from hyperarm_control.study.uncertainty import sampled_worst_case, worst_case
+    from hyperarm_control.study.uncertainty import (arm_worst_case, sampled_worst_case,
+                                                    worst_case)
     box = _box(preset, args)
     count = box.points(args.samples, args.seed).shape[0]
     bar = _progress(count * _solve_s(preset.grid.nodes), 'uncertainty')
@@ -122,7 +123,8 @@ def uncertainty_report(preset, args) -> dict | None:
     finally:
         if bar is not None:
             bar.close()
-    return found.to_dict() | {'sampled': sampled_worst_case(preset, found)}
+    return found.to_dict() | {'sampled': sampled_worst_case(preset, found),
+                              'sampled_arm': arm_worst_case(preset, found)}
 
 
 def _point(point: dict) -> str:
@@ -130,18 +132,38 @@ def _point(point: dict) -> str:
 
 
 def _sampled_line(name: str, sampled: dict) -> str:
-    """Say how the loop runs at the box's points with the law held for a control period."""
+    """Say how the simulator runs the loop at the box's points, at its own grid and dt."""
+    where = f'the simulator: {sampled["nodes"]} nodes, dt {sampled["dt"]:g} s' \
+        if 'nodes' in sampled else 'the simulator'
     if sampled['worst_abscissa'] is None:
-        return (f'  as simulated ({name}): the stepper refuses every plant of the box at this dt '
-                '(CFL or damping limit)')
+        return (f'  as simulated ({where}; {name}): the stepper refuses every plant of the box '
+                'at this dt (CFL or damping limit)')
     verdict = f'STABLE at every point run ({sampled["points"]})' if not \
         sampled['unstable_points'] else \
         f'UNSTABLE at {sampled["unstable_points"]} of {sampled["points"]} points run'
     refused = f', {sampled["refused"]} refused by the stepper at this dt (CFL or damping ' \
         'limit)' if sampled['refused'] else ''
-    return (f'  as simulated ({name}, law held for {sampled["control_period"]:g} s): {verdict}'
-            f'{refused}; worst one-period abscissa {sampled["worst_abscissa"]:+.6g} 1/s at '
-            f'{_point(sampled["worst_point"])}')
+    return (f'  as simulated ({where}; {name}, law held for {sampled["control_period"]:g} s): '
+            f'{verdict}{refused}; worst one-period abscissa {sampled["worst_abscissa"]:+.6g} '
+            f'1/s at {_point(sampled["worst_point"])}')
+
+
+def _arm_line(name: str, sampled: dict) -> str:
+    """Say how the arm's sampled-data loop (converged modal model) fares at the box's points."""
+    points = sampled['points']
+    if sampled['verdict'] == 'stable':
+        verdict = f'STABLE at every point ({points}, each converged)'
+    elif sampled['verdict'] == 'unstable':
+        verdict = f'UNSTABLE at {sampled["unstable_points"]} of {points} points (each converged)'
+    else:
+        verdict = (f'NO VERDICT: {sampled["unconverged_points"]} of {points} points did not '
+                   f'converge clear of 0 ({sampled["unstable_points"]} unstable, '
+                   f'{sampled["stable_points"]} stable)')
+    worst = 'n/a' if sampled['worst_abscissa'] is None else \
+        f'{sampled["worst_abscissa"]:+.6g}'
+    return (f'  sampled arm (modal model, exact hold, {sampled["modes"]} modes; {name}, law '
+            f'held for {sampled["control_period"]:g} s): {verdict}; worst abscissa {worst} '
+            f'1/s at {_point(sampled["worst_point"])}')
 
 
 def _box_text(box: dict) -> str:
@@ -164,6 +186,7 @@ def uncertainty_lines(report: dict) -> list[str]:
         f'  worst spectral abscissa   {report["worst_spectral_abscissa"]:+.6g} 1/s at '
         f'{_point(report["worst_point"])}',
         f'  -> {verdict}; a sampled box, no proof between the points',
+        _arm_line('these gains', report['sampled_arm']),
         _sampled_line('these gains', report['sampled']),
         f'  structural damping: max -b / (2 I_rho) = '
         f'{report["structural_damping_abscissa"]:+.6g} 1/s, which no gains beat without '
@@ -203,10 +226,17 @@ def add_parser(commands, add_params) -> None:
     tune.add_argument('--k2', type=_gain_range('k2'), metavar='LO:HI',
                       help=f'search bounds of k2 (default: {low:g} to {high:g} times the '
                       "preset's k2)")
-    tune.add_argument('--as-simulated', action='store_true',
-                      help='maximise the worst decay rate of the loop as simulated (the law '
-                      'held for each control period, one period of the stepper) instead of '
-                      'the continuous one; slower')
+    objective = tune.add_mutually_exclusive_group()
+    objective.add_argument('--sampled', choices=('arm', 'simulator'), default=None,
+                           help='maximise the worst decay rate of a sampled-data loop, the law '
+                           "held for each control period, instead of the continuous one: 'arm' "
+                           'the arm itself (converged modal model, exact hold), '
+                           "'simulator' the simulator node at its own grid and dt (one period "
+                           'of its stepper); slower')
+    objective.add_argument('--as-simulated', dest='sampled', action='store_const',
+                           const='simulator',
+                           help='the same as --sampled simulator: the loop of the simulator '
+                           "at its grid and dt, not the arm's (use --sampled arm for that)")
     tune.add_argument('--search-nodes', type=arguments.count(5, 10_001), default=SEARCH_NODES,
                       metavar='N',
                       help=f"grid of the search (default: {SEARCH_NODES}, or the preset's if "
@@ -238,7 +268,13 @@ def _tune_lines(preset, data: dict) -> list[str]:
                      f'{e_rate:>18.5g}  {_point(point)}')
     lines.append(f'worst-case decay rate: tuned {-data["worst_spectral_abscissa"]:.6g} 1/s, '
                  f'preset {-data["preset_worst_spectral_abscissa"]:.6g} 1/s')
-    lines += [_sampled_line('tuned', data['sampled']),
+    objective = {'continuous': "the continuous loop (the certificate's spectrum)",
+                 'arm': "the arm's sampled-data loop (converged modal model)",
+                 'simulator': "the simulator's sampled-data loop (its grid and dt)"}
+    lines.insert(4, f'objective: worst decay rate of {objective[data["objective"]]}')
+    lines += [_arm_line('tuned', data['sampled_arm']),
+              _arm_line('preset', data['preset_sampled_arm']),
+              _sampled_line('tuned', data['sampled']),
               _sampled_line('preset', data['preset_sampled'])]
     limit = data['tau_limit']
     saturates = abs(data['first_moment']) > limit
@@ -287,7 +323,8 @@ def run(args) -> int:
     from hyperarm_control.law.presets import Preset
     from hyperarm_control.study.tuning import (default_gain_bounds, first_moment, GainBounds,
                                                tune)
-    from hyperarm_control.study.uncertainty import sampled_worst_case
+    from hyperarm_control.study.uncertainty import (arm_worst_case, PlantFamily,
+                                                    sampled_worst_case)
     preset = Preset.load(args.params, args.overrides)
     box = _box(preset, args)
     default = default_gain_bounds(preset.gains)
@@ -296,11 +333,15 @@ def run(args) -> int:
     try:
         result = tune(preset, box, args.samples, args.seed, bounds, args.search_nodes,
                       refine=args.refine, on_evaluation=None if bar is None else bar.update,
-                      as_simulated=args.as_simulated)
+                      loop=args.sampled or 'continuous')
     finally:
         if bar is not None:
             bar.close()
     data = result.to_dict()
+    data['objective'] = args.sampled or 'continuous'
+    arms = PlantFamily(preset, box, None, loop='arm')
+    data['sampled_arm'] = arm_worst_case(preset, result.tuned, arms)
+    data['preset_sampled_arm'] = arm_worst_case(preset, result.preset, arms)
     data['sampled'] = sampled_worst_case(preset, result.tuned)
     data['preset_sampled'] = sampled_worst_case(preset, result.preset)
     data['first_moment'] = first_moment(preset, result.k1, result.k2)

@@ -3,8 +3,11 @@
 """``hyperarm sweep``: the gain map of a preset, as text, JSON and a figure."""
 
 import argparse
+from dataclasses import replace
 import json
+import math
 from pathlib import Path
+import time
 
 from hyperarm_control.study import arguments
 import numpy as np
@@ -65,9 +68,16 @@ def add_parser(commands, add_params) -> None:
                        f'ceil(points / N)-th (default: {SETTLING_GRID})')
     sweep.add_argument('--as-simulated', dest='sampled_grid', type=_positive_int, nargs='?',
                        const=SETTLING_GRID, metavar='N',
-                       help='also map the loop as simulated, the law held for each control '
-                       f'period, on at most N gains per axis (default N: {SETTLING_GRID}); '
-                       'drawn as its abscissa = 0 edge')
+                       help='also map the loop as the simulator runs it (one control period '
+                       'of its stepper at its own grid and dt, the law held), on at most N '
+                       f'gains per axis (default N: {SETTLING_GRID}); drawn as its abscissa = 0 '
+                       'edge. It speaks for the simulator, not the arm: see --sampled-arm')
+    sweep.add_argument('--sampled-arm', dest='arm_grid', type=_positive_int, nargs='?',
+                       const=SETTLING_GRID, metavar='N',
+                       help="also map the arm's own sampled-data loop (the law held for each "
+                       'control period, exact hold on the converged modal model), on at most '
+                       f'N gains per axis (default N: {SETTLING_GRID}); a pair whose refinement '
+                       'does not converge clear of 0 gets no verdict')
     sweep.add_argument('--method', choices=('auto', 'full'), default='auto',
                        help="'full' takes eigvals at every pair, the reference "
                        '(default: auto, the exact fast path)')
@@ -83,7 +93,7 @@ def _count(mask: np.ndarray) -> str:
     return f'{int(np.sum(mask))} of {mask.size}'
 
 
-def _print_map(gain_map, written: Path | None) -> None:
+def _print_map(gain_map, written: Path | None, arm: dict | None = None) -> None:
     grid, c, s = gain_map.grid, gain_map.conditions, gain_map.settling
     k1, k2 = gain_map.k1, gain_map.k2
     print(f'params: {gain_map.source} ({gain_map.nodes} nodes)')
@@ -127,11 +137,23 @@ def _print_map(gain_map, written: Path | None) -> None:
     m = gain_map.sampled
     if m is not None:
         ran = np.isfinite(m.abscissa)
-        print(f'as simulated (law held for {m.period:g} s): stable at '
+        print(f'as simulated (the simulator: {gain_map.nodes} nodes, its dt; law held for '
+              f'{m.period:g} s): stable at '
               f'{int(np.sum(m.abscissa[ran] < 0.0))} of {int(ran.sum())} pairs on every '
               f'{m.stride[0]} x {m.stride[1]} gains; stable in continuous time but not as '
               f'simulated at {int(np.sum(ran & gain_map.stable & ~(m.abscissa < 0.0)))}; '
               f'{m.wall_s:.3g} s')
+    if arm is not None:
+        verdict = np.array(arm['verdict'])
+        ran = verdict != ''
+        stable, unstable = verdict == 'stable', verdict == 'unstable'
+        lost = int(np.sum(ran & gain_map.stable & ~stable))
+        print(f"sampled arm (modal model, exact hold; law held for {arm['control_period']:g} "
+              f's): stable at {int(stable.sum())} of {int(ran.sum())} pairs on every '
+              f"{arm['stride'][0]} x {arm['stride'][1]} gains, unstable at "
+              f'{int(unstable.sum())}, no verdict (unconverged or marginal) at '
+              f'{int(np.sum(ran & ~stable & ~unstable))}; stable in continuous time but not '
+              f"on the sampled arm at {lost}; {arm['wall_s']:.3g} s")
     if written is not None:
         print(f'wrote {written}')
 
@@ -144,12 +166,47 @@ def run(args) -> int:
     result = gain_map(preset, gain_axis('k1', *args.k1), gain_axis('k2', *args.k2),
                       settling=args.settling, settling_grid=args.settling_grid,
                       method=args.method, sampled_grid=args.sampled_grid)
+    arm = None
+    if args.arm_grid is not None:
+        arm = arm_map(preset, result.k1, result.k2, args.arm_grid)
     written = None
     if args.plot is not None:
         from hyperarm_control.study.gain_map_figure import save_gain_map
         written = save_gain_map(args.plot, result, _title(args, preset))
     if args.json:
-        print(json.dumps(result.to_dict()))
+        data = result.to_dict()
+        if data.get('sampled') is not None:
+            data['sampled'] |= {'loop': 'simulator', 'nodes': result.nodes}
+        data['sampled_arm'] = arm
+        print(json.dumps(data))
     else:
-        _print_map(result, written)
+        _print_map(result, written, arm)
     return 0
+
+
+def arm_map(preset, k1s: np.ndarray, k2s: np.ndarray, grid: int) -> dict:
+    """
+    Return the arm's sampled-data loop on a sub-grid of k1s x k2s, as JSON.
+
+    Every ceil(points / grid)-th gain per axis, as the simulator's map takes them; each pair's
+    abscissa is the finest refinement level's and its verdict 'stable', 'unstable',
+    'marginal' or 'unconverged' (hyperarm_control/law/sampled_arm.py). Off the sub-grid the
+    abscissa is null and the verdict ''.
+    """
+    from hyperarm_control.law.pd_law import PDLaw
+    from hyperarm_control.law.sampled_arm import SampledArm
+    start = time.perf_counter()
+    stride = [max(1, -(-len(axis) // grid)) for axis in (k1s, k2s)]
+    loop = SampledArm(preset.plant_model, preset.sim.control_period)
+    abscissa = [[None] * len(k2s) for _ in k1s]
+    verdict = [[''] * len(k2s) for _ in k1s]
+    for i in range(0, len(k1s), stride[0]):
+        for j in range(0, len(k2s), stride[1]):
+            gains = replace(preset.gains, k1=float(k1s[i]), k2=float(k2s[j]))
+            found = loop.spectrum(PDLaw(preset.arm, preset.output, preset.desired, gains))
+            value = found.abscissa
+            abscissa[i][j] = value if math.isfinite(value) else None
+            verdict[i][j] = found.verdict
+    return {'loop': 'arm', 'model': 'modal Galerkin, exact hold', 'stride': stride,
+            'control_period': preset.sim.control_period, 'abscissa': abscissa,
+            'verdict': verdict, 'wall_s': time.perf_counter() - start}

@@ -32,6 +32,7 @@ from typing import Callable
 
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.sampled_arm import SEARCH_LEVELS
 from hyperarm_control.law.stability import error_dynamics
 from hyperarm_control.study.arguments import MAGNITUDE
 from hyperarm_control.study.uncertainty import (DEFAULT_SAMPLES, PlantFamily, UncertaintyBox,
@@ -390,7 +391,8 @@ def _check_steppable(preset: Preset, box: UncertaintyBox, points: np.ndarray) ->
         except ParameterError:
             refused += 1
     if refused:
-        raise ParameterError('--as-simulated', f'the stepper refuses {refused} of '
+        raise ParameterError('--sampled simulator (--as-simulated)',
+                             f'the stepper refuses {refused} of '
                              f'{len(points)} plants of the box at dt = {preset.sim.dt:g} s '
                              f'on {preset.grid.nodes} nodes (CFL or damping limit): they '
                              'cannot be simulated; narrow the box or lower dt')
@@ -399,22 +401,26 @@ def _check_steppable(preset: Preset, box: UncertaintyBox, points: np.ndarray) ->
 def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, seed: int = 0,
          bounds: GainBounds | None = None, search_nodes: int = SEARCH_NODES,
          refine: bool = False, on_evaluation: Callable[[int], object] | None = None,
-         as_simulated: bool = False) -> TuneResult:
+         as_simulated: bool = False, loop: str | None = None) -> TuneResult:
     """
     Return the gains within ``bounds`` with the largest worst-case decay rate over ``box``.
 
     The points are the box's corners and ``samples`` seeded samples, as :func:`worst_case`
-    takes them; see the module docstring for the search. With ``as_simulated`` the decay
-    rate is that of the loop as simulated, the law held for each control period.
+    takes them; see the module docstring for the search. ``loop`` says whose decay rate
+    (hyperarm_control.study.uncertainty.LOOPS): the continuous loop's (the default), the
+    arm's sampled-data loop ('arm', converged modal model) or the simulator's ('simulator',
+    its stepper at its grid and dt; ``as_simulated`` is the older spelling of it).
     """
+    loop = loop or ('simulator' if as_simulated else 'continuous')
     started = time.perf_counter()
     if samples < 0:
         raise ParameterError('--samples', 'must be >= 0', samples)
     bounds = bounds or default_gain_bounds(preset.gains)
     nodes = min(search_nodes, preset.grid.nodes)
-    if as_simulated:
+    if loop == 'simulator':
         _check_steppable(preset, box, box.points(samples, seed))
-    family = PlantFamily(preset, box, nodes, on_evaluation, as_simulated)
+    family = PlantFamily(preset, box, nodes, on_evaluation, loop=loop,
+                         arm_levels=SEARCH_LEVELS)
     points = box.points(samples, seed)
     search = _Search(family, points, bounds)
     free = search.free
@@ -470,7 +476,7 @@ def tune(preset: Preset, box: UncertaintyBox, samples: int = DEFAULT_SAMPLES, se
     k1, k2 = search.gains(x)
     sensitivity = _sensitivity(search, x)
     search_worst = float(np.max(search.everywhere(x)))
-    full_grid = PlantFamily(preset, box, None, on_evaluation, as_simulated)
+    full_grid = PlantFamily(preset, box, None, on_evaluation, loop=loop)
     tuned = worst_case(preset, box, samples, seed, k1=k1, k2=k2, refine=refine,
                        family=full_grid)
     paper = worst_case(preset, box, samples, seed, family=full_grid)

@@ -300,23 +300,37 @@ def build_box(arm: ArmParams, specs: Sequence[UncertainSpec]) -> UncertaintyBox:
     return UncertaintyBox(arm, tuple(intervals), tuple(notes))
 
 
+LOOPS = ('continuous', 'arm', 'simulator')
+"""Which loop a family evaluates: the continuous one (the certificate's spectrum), the arm's
+sampled-data loop (the law held for a control period, converged modal model,
+hyperarm_control/law/sampled_arm.py), or the simulator's (one control period of its stepper on
+its grid and dt, hyperarm_control/law/sampled_data.py)."""
+
+
 class PlantFamily:
     """
     The plants of one box on one grid, and the nominal law at any gains.
 
     Counts every closed loop it evaluates, and reports each one to ``on_evaluation`` (a
-    progress bar's update) when given. With ``as_simulated`` a loop's abscissa is that of one
-    control period of the stepper under the held law (hyperarm_control/law/sampled_data.py),
-    +inf where the preset's dt breaks the plant's CFL or damping limit (the stepper refuses
-    it); otherwise the continuous one.
+    progress bar's update) when given. ``loop`` (one of LOOPS) says which loop a point's
+    abscissa is that of. For 'simulator' it is +inf where the preset's dt breaks the plant's
+    CFL or damping limit (the stepper refuses it). For 'arm' it is the finest refinement
+    level's (of ``arm_levels``, by default every level of the refinement); whether that has
+    converged is for the final check (:func:`arm_worst_case`) to say. ``as_simulated`` is
+    the older spelling of loop='simulator'.
     """
 
     def __init__(self, preset: Preset, box: UncertaintyBox, nodes: int | None = None,
                  on_evaluation: Callable[[int], object] | None = None,
-                 as_simulated: bool = False) -> None:
+                 as_simulated: bool = False, loop: str | None = None,
+                 arm_levels: Sequence[int] | None = None) -> None:
+        loop = loop or ('simulator' if as_simulated else 'continuous')
+        if loop not in LOOPS:
+            raise ValueError(f'loop must be one of {LOOPS}')
         self.preset = preset
         self.box = box
-        self.as_simulated = as_simulated
+        self.loop = loop
+        self.as_simulated = loop == 'simulator'
         own = nodes is None or nodes == preset.grid.nodes
         self.grid = preset.grid if own else Grid(preset.arm.length, nodes)
         self.output = preset.output if own else OutputFunctional(self.grid)
@@ -324,6 +338,8 @@ class PlantFamily:
         self.evaluations = 0
         self._models: dict[tuple[float, ...], ArmModel] = {}
         self._laws: dict[tuple[float, float], PDLaw] = {}
+        self._arms: dict[int, object] = {}
+        self.arm_levels = arm_levels
 
     @property
     def nodes(self) -> int:
@@ -356,9 +372,22 @@ class PlantFamily:
         """Return the spectral abscissa of the plant at ``point`` under ``law`` [1/s]."""
         return self._count(self._loop_abscissa(self.model(point), law))
 
+    def arm_spectrum(self, model: ArmModel, law: PDLaw):
+        """Return the arm's converged sampled-data loop of ``model`` under ``law``."""
+        from hyperarm_control.law.sampled_arm import SampledArm
+        key = id(model)
+        if key not in self._arms:
+            if len(self._arms) > 256:
+                self._arms.clear()
+            self._arms[key] = SampledArm(model, self.preset.sim.control_period,
+                                         self.arm_levels)
+        return self._arms[key].spectrum(law)
+
     def _loop_abscissa(self, model: ArmModel, law: PDLaw) -> float:
-        if not self.as_simulated:
+        if self.loop == 'continuous':
             return plant_abscissa(model, law)
+        if self.loop == 'arm':
+            return self.arm_spectrum(model, law).abscissa
         from hyperarm_control.law.sampled_data import one_period_spectrum
         from hyperarm_sim.physics.stepper import VerletStepper
         sim = self.preset.sim
@@ -553,17 +582,56 @@ def sampled_worst_case(preset: Preset, worst: WorstCase) -> dict:
 
     The worst case and the search use the continuous spectrum; the simulator and the nodes
     hold the law for a control period, which can destabilise a loop the continuous spectrum
-    calls stable (hyperarm_control/law/sampled_data.py). This checks the result the way it
-    will run: one control period of the stepper on each plant of the box, the same plants
-    (box.plant) as the search's.
+    calls stable (hyperarm_control/law/sampled_data.py). This checks the result the way the
+    simulator will run it: one control period of its stepper, on its grid and dt, on each
+    plant of the box, the same plants (box.plant) as the search's. It speaks for the
+    simulator, not for the arm: :func:`arm_worst_case` does.
     """
-    family = PlantFamily(preset, worst.box, None, as_simulated=True)
+    family = PlantFamily(preset, worst.box, None, loop='simulator')
     law = family.law(worst.k1, worst.k2)
     values = np.array([family.abscissa(point, law) for point in worst.points])
     ran = np.isfinite(values)
     index = int(np.argmax(np.where(ran, values, -np.inf))) if ran.any() else 0
-    return {'control_period': preset.sim.control_period,
+    return {'loop': 'simulator', 'nodes': preset.grid.nodes, 'dt': preset.sim.dt,
+            'control_period': preset.sim.control_period,
             'worst_abscissa': float(values[index]) if ran.any() else None,
             'worst_point': worst.box.describe(worst.points[index]) if ran.any() else None,
             'unstable_points': int(np.sum(values[ran] >= 0.0)),
             'points': int(ran.sum()), 'refused': int((~ran).sum())}
+
+
+def arm_worst_case(preset: Preset, worst: WorstCase,
+                   family: PlantFamily | None = None) -> dict:
+    """
+    Return the arm's sampled-data loop at every point of ``worst``, at its gains, as JSON.
+
+    The law held for the preset's control period on each plant of the box, on the converged
+    modal model (hyperarm_control/law/sampled_arm.py). A point counts as stable or unstable
+    only when its refinement has converged clear of 0; the others are counted as
+    unconverged (marginal ones among them), and the box gets no verdict while any is.
+    """
+    family = family or PlantFamily(preset, worst.box, None, loop='arm')
+    law = family.law(worst.k1, worst.k2)
+    found = [family.arm_spectrum(family.model(point), law) for point in worst.points]
+    values = np.array([f.abscissa for f in found])
+    verdicts = [f.verdict for f in found]
+    index = int(np.nanargmax(values)) if np.isfinite(values).any() else 0
+    unstable = verdicts.count('unstable')
+    undecided = len(verdicts) - unstable - verdicts.count('stable')
+    verdict = 'unconverged' if undecided else ('unstable' if unstable else 'stable')
+    return {'loop': 'arm', 'model': 'modal Galerkin, exact hold',
+            'control_period': preset.sim.control_period,
+            'worst_abscissa': float(values[index]) if np.isfinite(values[index]) else None,
+            'worst_point': worst.box.describe(worst.points[index]),
+            'worst_converged': found[index].converged,
+            'verdict': verdict, 'unstable_points': unstable,
+            'stable_points': verdicts.count('stable'), 'unconverged_points': undecided,
+            'points': len(found),
+            'modes': found[index].levels[-1].modes,
+            'largest_change': _finite_or_none(max(
+                (f.change for f in found if not math.isnan(f.change)), default=math.nan)),
+            'tolerance_rule': found[index].to_dict()['tolerance_rule']}
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
