@@ -15,9 +15,24 @@ import json
 from pathlib import Path
 import sys
 
+from hyperarm_control.law.presets import Preset
+from hyperarm_sim.config.params import DEFAULT_PRESET
+
 GOALS = {'p99_over_floor': 1.25, 'steps_per_s': 1500, 'read_bag_states_per_s': 100_000,
          'offline_cost_ratio': 1.5, 'offline_real_time': 3000}
 """The goals of issues 9 and 16, as ratios or rates within one run."""
+NOT_MEASURED = 'not measured'
+
+
+def measured(r: dict, key: str) -> object:
+    """Return ``r[key]``, or say that the benchmark did not measure it (older output)."""
+    return r.get(key, NOT_MEASURED)
+
+
+def gravity_free(preset: str) -> bool:
+    """Return whether ``preset`` steps no gravity load, the reference of issue 16's cost goal."""
+    plant = Preset.load(preset).plant
+    return plant.gravity_model == 'none' or plant.rho_g == 0.0
 
 
 def verdict(met: bool) -> str:
@@ -31,8 +46,8 @@ def offline_section(r: dict) -> list[str]:
              f'{first["nodes"]} nodes, dt {first["dt"]} s, the PD law every '
              f'{first["control_period"]} s, one core, Python {r["python"]}; the runs of the '
              'presets take turns, so they share the load of the machine. Load average '
-             f'{r.get("load_average_1min", "?")} before, {r.get("load_average_1min_after", "?")}'
-             ' after.', '',
+             f'{measured(r, "load_average_1min")} before, '
+             f'{measured(r, "load_average_1min_after")} after.', '',
              '| preset | closed loop | median wall [ms] | real time | best | against RK45 at '
              'matched accuracy |',
              '|---|---|---|---|---|---|']
@@ -48,17 +63,33 @@ def offline_section(r: dict) -> list[str]:
                      f'{off["median_wall_s"] * 1e3:.1f} | **{off["real_time_factor"]:.0f}x** | '
                      f'{off["best_real_time_factor"]:.0f}x | {versus} |')
     lines.append('')
-    ratios = r.get('cost_ratio', {})
-    if ratios:
-        lines.append('Goals of issue 16, for the default preset:')
-    for pair, ratio in ratios.items():
-        lines.append(f'- cost {pair} (median wall) at most {GOALS["offline_cost_ratio"]}: '
-                     f'{ratio:.2f}, {verdict(ratio <= GOALS["offline_cost_ratio"])}')
-    default = runs.get('gravity')
-    if ratios and default is not None:
-        rate = default['offline']['real_time_factor']
-        lines.append(f'- gravity at least {GOALS["offline_real_time"]}x real time: {rate:.0f}x, '
-                     f'{verdict(rate >= GOALS["offline_real_time"])}')
+    # Issue 16 sets its goals for the default preset: at most 1.5 times the cost of a
+    # gravity-free one and 3000x real time, whichever presets the benchmark ran and in what
+    # order (bench_offline.py divides its first preset by each other one).
+    default = runs.get(DEFAULT_PRESET)
+    if default is None:
+        return lines + [f'The default preset `{DEFAULT_PRESET}` was not measured: the goals of '
+                        'issue 16 are not checked.', '']
+    goal, other = {}, {}
+    for pair, ratio in r.get('cost_ratio', {}).items():
+        first, second = pair.split('/')
+        if first == DEFAULT_PRESET and gravity_free(second):
+            goal[pair] = ratio
+        elif second == DEFAULT_PRESET and gravity_free(first):  # run with the default second
+            goal[f'{DEFAULT_PRESET}/{first}'] = 1.0 / ratio
+        else:
+            other[pair] = ratio
+    lines.append(f'Goals of issue 16, for the default preset `{DEFAULT_PRESET}`:')
+    lines += [f'- cost {pair} (median wall) at most {GOALS["offline_cost_ratio"]}: {ratio:.2f}, '
+              f'{verdict(ratio <= GOALS["offline_cost_ratio"])}' for pair, ratio in goal.items()]
+    if not goal:
+        lines.append(f'- cost against a gravity-free preset: {NOT_MEASURED}')
+    rate = default['offline']['real_time_factor']
+    lines.append(f'- at least {GOALS["offline_real_time"]}x real time: {rate:.0f}x, '
+                 f'{verdict(rate >= GOALS["offline_real_time"])}')
+    if other:
+        lines += ['', 'Other costs (median wall), with no goal: ' + ', '.join(
+            f'{pair} {ratio:.2f}' for pair, ratio in other.items()) + '.']
     return lines + ['']
 
 
@@ -119,8 +150,8 @@ def sweep_section(r: dict) -> list[str]:
              f'{r["variants"][0]["grid"][1]} gain grid at {r["variants"][0]["nodes"]} nodes, '
              'the median of its repeats; the settling time of e on a sub-grid is timed apart. '
              'The reference is np.linalg.eigvals of the full closed-loop matrix at sampled '
-             f'pairs, extrapolated to the grid. Load average {r["load_average_1min"]} before, '
-             f'{r.get("load_average_1min_after", "?")} after.', '',
+             f'pairs, extrapolated to the grid. Load average {measured(r, "load_average_1min")} '
+             f'before, {measured(r, "load_average_1min_after")} after.', '',
              '| preset | method | map [s] | goal 10 s | fallbacks | eigvals per pair [ms] | '
              'map vs eigvals, max difference [1/s] | settling sub-grid [s] |',
              '|---|---|---|---|---|---|---|---|']
@@ -151,7 +182,7 @@ def main() -> None:
     lines = ['# Performance', '',
              '<!-- Written by `make bench` (bench/performance_report.py): do not edit. -->', '',
              f'Measured on {loop["date"]} on {loop["machine"]}, {loop["cores"]} cores, load '
-             f'average {loop.get("load_average_1min", "?")} at the start of the loop '
+             f'average {measured(loop, "load_average_1min")} at the start of the loop '
              'benchmark. The machine is shared: compare figures within one run, as ratios. '
              'Run `make bench` to measure again and rewrite this page.', '']
     lines += offline_section(offline) + loop_section(loop) + bag_section(bag)

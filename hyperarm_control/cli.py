@@ -8,6 +8,7 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import signal
 import sys
 from typing import Sequence
@@ -15,12 +16,17 @@ from typing import Sequence
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.bag_writer import BagWriteError
 from hyperarm_control.records.run_analysis import AnalysisError
+from hyperarm_control.ros import play_command  # argparse only: run() imports ROS
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
-from hyperarm_sim.config.params import DEFAULT_PRESET
+from hyperarm_control.view import DEFAULT_HOST as VIEW_HOST, DEFAULT_PORT as VIEW_PORT
+from hyperarm_sim.config.params import (DEFAULT_PRESET, FIELDS, parse_override,
+                                        read_params_file, resolve_preset)
 from hyperarm_sim.errors import ComputationError, ParameterError
 import numpy as np
 
 DEMO_PRESET = DEFAULT_PRESET
+PARAM_VERBS = {'list': (), 'get': ('name',), 'describe': ('name',), 'set': ('name', 'value')}
+"""The verbs of ``hyperarm param``, with the arguments after NODE that each needs."""
 
 DESCRIPTION = """\
 Simulate and control a planar hyper-redundant (continuum, tendon-driven) arm: the hyperbolic
@@ -33,6 +39,7 @@ examples:
   hyperarm certify stable --set k1=30 --json
   hyperarm simulate stable --duration 20 --out runs/stable
   hyperarm demo --json                       sim and controller over DDS, 10 s, recorded
+  hyperarm view --namespace /arm1            the running arm live in Foxglove, gains too
   hyperarm nyquist describing_function --plot nyq.png   Remark 3: P, N, Z computed
   hyperarm sweep gravity --k1 0:60:64 --k2 0:10:64 --plot map.png   the gain map
   hyperarm tune gravity --uncertainty rho_g=1:3 EI=10% b=0.4:0.6    robust gains
@@ -40,8 +47,19 @@ examples:
 """
 
 
+NEGATIVE = re.compile(r'-\.?(\d|inf$|Inf$|INF$)')
+"""What argparse takes for a value, not an option: a negative number, range (-5:40:8) or -.inf."""
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line, as every other error here is."""
+    """argparse, but a usage error is one line, and a negative range is a value."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse 3.12 takes only -5 and -.5 for numbers, so `--k1 -5:40:8` read the range
+        # as an unknown option. Newer argparse matches any '-' and digit (gh-123945); no
+        # hyperarm option looks like a number, which keeps the matcher in use.
+        self._negative_number_matcher = NEGATIVE
 
     def error(self, message: str) -> None:
         """Print one line and exit 2."""
@@ -80,8 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
         description='Report stability three ways: Theorem 1 / Remark 2 as the paper states '
         'them, the exact conditions of the output-error dynamics, and the spectrum of the '
         'linearised, discretised closed loop (the only one that speaks for the shape q). '
-        'Exit status 0 either way; "stable" says whether the full loop is.')
+        'Exit status 0 either way, unless --strict; "stable" says whether the full loop is.')
     _add_params(certify)
+    certify.add_argument('--strict', action='store_true',
+                         help='exit status 1 when the full closed loop is not certified stable '
+                         '(for CI)')
     robust_command.add_uncertainty_arguments(certify)
 
     simulate = commands.add_parser(
@@ -118,6 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help='run directory, which is also the bag (default: runs/<timestamp>)')
     demo.add_argument('--no-record', action='store_true',
                       help='do not start the recorder (no bag)')
+    demo.add_argument('--no-animation', action='store_true',
+                      help='do not draw backbone.gif from the bag')
+    demo.add_argument('--view', nargs='?', const=VIEW_PORT, type=int, metavar='PORT',
+                      help=f'serve the run to Foxglove on ws://{VIEW_HOST}:PORT beside it '
+                      f'(default port {VIEW_PORT}; docs/FOXGLOVE.md); best with --free-run, '
+                      'which runs at the speed of the clock')
     demo.add_argument('--json', action='store_true', help='print one JSON line instead')
 
     analyze = commands.add_parser(
@@ -142,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--animate', type=Path, metavar='FILE',
                          help='write the backbone over time, with q_d and the time, to FILE: '
                          '.gif (Pillow, no ffmpeg needed) or .mp4 (needs ffmpeg)')
-    analyze.add_argument('--fps', type=float, default=20.0, metavar='N',
+    analyze.add_argument('--fps', type=float, metavar='N',
                          help='frames per second of --animate (default 20): one frame every '
                          '1/N s of the run; past 600 frames the playback speeds up')
 
@@ -155,6 +182,46 @@ def build_parser() -> argparse.ArgumentParser:
     nyquist_command.add_parser(commands, _add_params)
     sweep_command.add_parser(commands, _add_params)
     robust_command.add_parser(commands, _add_params)
+
+    param = commands.add_parser(
+        'param', help="list, get, set or describe a running node's parameters",
+        description="What `ros2 param` does, without ros2cli: through the node's own "
+        'parameter services (rclpy), on the ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE '
+        'of the environment, as ros2 param does. NODE is absolute '
+        '(/arm2/hyperarm_controller) or relative to --namespace (default /). VALUE is YAML, '
+        'as for `ros2 param set` (18, 18.0, true, pause, [1, 2]), typed against the '
+        "parameter's type: a double parameter given 18 gets 18.0, where ros2 param set sends "
+        "the integer 18. A refused set prints the node's reason; it, and a node that does not "
+        'answer, exit with status 1.')
+    param.add_argument('verb', choices=tuple(PARAM_VERBS), metavar='VERB',
+                       help='list NODE | get NODE NAME | describe NODE NAME | '
+                       'set NODE NAME VALUE')
+    param.add_argument('node', metavar='NODE', help='node name, e.g. /hyperarm_controller')
+    param.add_argument('name', metavar='NAME', nargs='?', help='parameter name, e.g. k1')
+    param.add_argument('value', metavar='VALUE', nargs='?', help='new value (set), as YAML')
+    param.add_argument('--namespace', default='/', metavar='NS',
+                       help='namespace a relative NODE is in (default: /)')
+    param.add_argument('--timeout', type=_duration, default=10.0, metavar='T',
+                       help='seconds to wait for the node to answer (default: 10)')
+    view = commands.add_parser(
+        'view', help='a Foxglove WebSocket server on a running arm: its topics and live gains',
+        description='Serve one arm to Foxglove (docs/FOXGLOVE.md): its topics, as the CDR '
+        "they are sent in with their ros2msg schemas, and the controller's and the "
+        "simulator's live parameters, set through the nodes' own parameter services. Runs "
+        'the node hyperarm_view in --namespace, on ROS_DOMAIN_ID, until Ctrl-C. Every '
+        'client can read every topic and set the gains: the server binds 127.0.0.1 unless '
+        '--host says otherwise.')
+    view.add_argument('--namespace', default='/', metavar='NS',
+                      help="the arm's ROS namespace, e.g. /arm1 (default: /)")
+    view.add_argument('--host', default=VIEW_HOST, metavar='ADDR',
+                      help=f'address to bind (default: {VIEW_HOST}); 0.0.0.0 lets anyone on '
+                      'the network read the topics and set the gains')
+    view.add_argument('--port', type=int, default=VIEW_PORT, metavar='N',
+                      help=f'WebSocket port (default: {VIEW_PORT}; 0: any free one)')
+    view.add_argument('--layout-out', type=Path, metavar='FILE',
+                      help="write the Foxglove layout with --namespace's topic names to FILE "
+                      'and exit')
+    play_command.add_parser(commands)
     return parser
 
 
@@ -202,38 +269,43 @@ def _write_outputs(out: Path, run) -> list[Path]:
     from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
     from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
     from hyperarm_control.records import figures
+    from hyperarm_control.records.rest_point import run_rest_point
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
     weights = run.certificate.weights
     check = lyapunov_check(preset.model, preset.law, weights)
-    remark1 = 'Remark 1 (3.21)' + ('' if check.v_min_eigenvalue > 0.0 > check.v_dot_max_eigenvalue
-                                   else ', not established')
+    established = check.v_min_eigenvalue > 0.0 > check.v_dot_max_eigenvalue
     s = preset.grid.s
     np.savez_compressed(out / 'series.npz', t=r.t, s=s, q=r.q, q_t=r.q_t, tau=r.tau, y=r.y,
                         e=r.e, e_dot=run.e_dot, lyapunov=run.lyapunov,
                         q_desired=preset.law.q_desired)
     label = Path(preset.source).stem
     caption = figures.run_caption(preset)
-    e_rest = run.certificate.equilibrium.closed_loop_final_e
-    rest = {}
-    if run.certificate.stable and np.isfinite(e_rest):  # only a stable loop rests at e*
-        e_ddot = error_acceleration(preset.model, preset.law, r.q, r.q_t, r.tau)
-        rest = {'v_rest': lyapunov(weights, preset.arm.inertia_density, r.e - e_rest,
-                                   run.e_dot, e_ddot),
-                'e_rest': e_rest, 'alpha': weights.alpha}
+    rest = run_rest_point(preset, run.certificate, ())
+    about = {}
+    if rest is not None:
+        # e'' of the arm that ran: the plant's, where plant.* overrides make it differ
+        e_ddot = error_acceleration(preset.plant_model, preset.law, r.q, r.q_t, r.tau)
+        about = {'v_rest': lyapunov(weights, preset.arm.inertia_density, r.e - rest.e,
+                                    run.e_dot, e_ddot),
+                 'e_rest': rest.e, 'alpha': weights.alpha}
+    slopes = [figures.remark1_slope(exponential_bound(preset.model, preset.law, weights).rate,
+                                    established),
+              figures.e_rate_slope('certified e rate', run.certificate.error.rate)]
     return [
         out / 'series.npz',
         figures.state_surface(out / 'state_surface.png', r.t, s, r.q, preset.law.q_desired,
-                              f'q(t, s), {label}',
-                              q_rest=run.certificate.spectrum.equilibrium, caption=caption),
-        figures.error_plot(out / 'error.png', r.t, r.e, e_rest,
+                              f'q(t, s), {label}', q_rest=None if rest is None else rest.q,
+                              caption=caption),
+        figures.error_plot(out / 'error.png', r.t, r.e, None if rest is None else rest.e,
                            f'tracking weighted error e(t), {label}', caption=caption),
         figures.moment_plot(out / 'moment.png', r.t, r.tau, f'tendon moment, {label}',
-                            preset=preset, first_state=(r.q[0], r.q_t[0]), caption=caption),
-        figures.lyapunov_plot(out / 'lyapunov.png', r.t, run.lyapunov, {
-            remark1: 0.5 * exponential_bound(preset.model, preset.law, weights).rate,
-            'certified e rate': run.certificate.error.rate}, f'V(t) of (3.13), {label}',
-            abscissa=run.certificate.spectrum.abscissa, caption=caption, **rest),
+                            preset=preset, first_state=(r.q[0], r.q_t[0]),
+                            tau_rest=None if rest is None else rest.tau, caption=caption),
+        figures.lyapunov_plot(out / 'lyapunov.png', r.t, run.lyapunov, slopes,
+                              f'V(t) of (3.13), {label}', gravity=bool(preset.plant.rho_g),
+                              abscissa=(run.plant_spectrum or run.certificate.spectrum).abscissa,
+                              caption=caption, **about),
     ]
 
 
@@ -282,16 +354,26 @@ def _demo(args) -> int:
     from hyperarm_control.law.presets import Preset
     preset = Preset.load(args.preset)
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
+    if args.view is not None:
+        if not 0 < args.view < 65536:
+            raise ParameterError('--view', 'must be a port, 1 to 65535', args.view)
+        print(f'hyperarm demo: Foxglove: open ws://{VIEW_HOST}:{args.view} (layout: '
+              'foxglove/hyperarm_layout.json, docs/FOXGLOVE.md)', file=sys.stderr)
     try:
         summary = run_demo(Path(preset.source), args.duration, not args.free_run, args.out,
-                           record=not args.no_record)
+                           record=not args.no_record, animate=not args.no_animation,
+                           view_port=args.view)
     except DemoError as err:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
         return 1
     series = np.load(args.out / 'tracking.npz')
     if series['t'].size:
+        from hyperarm_control.law.stability import certify
+        from hyperarm_control.records.rest_point import run_rest_point
+        rest = run_rest_point(preset, certify(preset.model, preset.law), ())
         figures.error_plot(args.out / 'error.png', series['t'], series['e'],
-                           preset_prediction(preset), f'e(t) over DDS, {summary["mode"]}',
+                           None if rest is None else rest.e,
+                           f'e(t) over DDS, {summary["mode"]}',
                            caption=figures.run_caption(preset))
     if args.json:
         print(json.dumps(summary))
@@ -306,8 +388,8 @@ def _demo(args) -> int:
           f'{summary["answered_commands"]} answered')
     print(f'gravity: ||h(q)|| / ||q|| reached {summary["gravity_ratio_max"]:.4g} against the '
           f'bound eta = {summary["eta"]:.4g} of (2.4)')
-    print(f'logs, tracking.npz, error.png{" and backbone.gif" if summary["bag"] else ""} in '
-          f'{args.out}')
+    print(f'logs, tracking.npz, error.png{" and backbone.gif" if summary["animation"] else ""}'
+          f' in {args.out}')
     if summary['bag']:
         print(f'bag (rosbag2, MCAP) in {summary["bag"]}: hyperarm analyze {summary["bag"]}')
     return 0
@@ -323,8 +405,12 @@ def _analyze(args) -> int:
     from hyperarm_control.records.analyze import (analyze_bag, compare_figure, COMPARED,
                                                   report_lines, write_plots)
     from hyperarm_control.records.run_analysis import public
+    if args.fps is not None and args.animate is None:
+        raise ParameterError('--fps', 'sets the frame rate of --animate FILE, which is not '
+                             'given', args.fps)
     if args.animate is not None:
-        from hyperarm_control.records.animation import check_target
+        from hyperarm_control.records.animation import check_target, DEFAULT_FPS
+        args.fps = DEFAULT_FPS if args.fps is None else args.fps
         check_target(args.animate, args.fps)  # an .mp4 without ffmpeg: one line, no work
     metrics, warning = analyze_bag(args.bag, args.params)
     if warning:
@@ -341,8 +427,12 @@ def _analyze(args) -> int:
             written.append(compare_figure(args.plots, [(args.bag.name, metrics),
                                                        (args.compare.name, other)]))
     if args.animate is not None:
-        from hyperarm_control.records.animation import animate_run
-        written.append(animate_run(args.animate, metrics, args.fps, args.bag.name))
+        from hyperarm_control.records.animation import animate_run, AnimationError
+        try:
+            written.append(animate_run(args.animate, metrics, args.fps, args.bag.name))
+        except AnimationError as err:  # ffmpeg failed: its last line, not a traceback
+            print(f'hyperarm analyze: error: {err}', file=sys.stderr)
+            return 1
     if args.json:
         data = public(metrics)
         if other is not None:
@@ -380,6 +470,48 @@ def _recover(args) -> int:
     return 0
 
 
+def _param(args) -> int:
+    needed = PARAM_VERBS[args.verb]
+    given = tuple(a for a in ('name', 'value') if getattr(args, a) is not None)
+    if given != needed:
+        usage = ' '.join(['NODE', *(a.upper() for a in needed)])
+        print(f'hyperarm param: error: {args.verb} takes {usage} (see hyperarm param --help)',
+              file=sys.stderr)
+        return 2
+    from hyperarm_control.ros.param_command import run
+    return run(args)
+
+
+def _check_limits(args) -> None:
+    """
+    Refuse a value outside its descriptor's [low, high], as the nodes do (``k1 = -1``).
+
+    The schema's rules do not include those limits: rclpy and the node's own check
+    (``node_support.within_limits``) apply them, so without this the CLI certified, swept
+    and simulated gains that the controller refuses. The message is the node's.
+    """
+    spec = args.preset if args.command == 'demo' else getattr(args, 'params', None)
+    values = read_params_file(resolve_preset(spec)) if spec is not None else {}
+    values.update(parse_override(text) for text in getattr(args, 'overrides', ()))
+    for name, value in values.items():
+        field = FIELDS[name]
+        if field.low is not None and isinstance(value, float) \
+                and not field.low <= value <= field.high:
+            raise ParameterError(name, f'must be in [{field.low:g}, {field.high:g}]', value)
+
+
+def _view(args) -> int:
+    namespace = '/' + args.namespace.strip('/')
+    from hyperarm_control.view import channels
+    if args.layout_out is not None:
+        layout = channels.namespaced_layout(channels.load_layout(), namespace)
+        args.layout_out.write_text(json.dumps(layout, indent=2) + '\n')
+        print(f'wrote {args.layout_out} (topics in {namespace})')
+        return 0
+    from hyperarm_control.ros.view_node import run_view
+    return run_view(namespace, args.host, args.port)
+
+
 STUDIES = {'nyquist': nyquist_command, 'sweep': sweep_command, 'tune': robust_command}
 """The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
 
@@ -388,6 +520,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hyperarm`` console script."""
     args = build_parser().parse_args(argv)
     try:
+        if args.command == 'param':
+            return _param(args)
+        _check_limits(args)
         if args.command == 'certify':
             from hyperarm_control.law.presets import Preset
             from hyperarm_control.law.proof_check import proof_report
@@ -462,7 +597,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                           'limit instead, which neither spectrum above describes')
                 if report is not None:
                     print('\n'.join(robust_command.uncertainty_lines(report)))
-            return 0
+            return 1 if args.strict and not data['stable'] else 0
+        if args.command == 'view':
+            return _view(args)
+        if args.command == 'play':
+            return play_command.run(args)
         if args.command == 'simulate':
             return _simulate(args, args.params)
         if args.command == 'analyze':

@@ -20,6 +20,8 @@ SIM_NODE = 'hyperarm_sim'
 CONTROLLER_NODE = 'hyperarm_controller'
 RECORDER_NODE = 'hyperarm_recorder'
 ANALYSIS_NODE = 'hyperarm_analysis'
+VIEW_NODE = 'hyperarm_view'
+"""The Foxglove WebSocket server of ``hyperarm view`` (docs/FOXGLOVE.md)."""
 
 # --- topics (relative) ------------------------------------------------------------------
 STATE = 'hyperarm/state'

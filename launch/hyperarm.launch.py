@@ -7,9 +7,12 @@ Start the simulator and the controller on one params file, and optionally the re
     ros2 launch hyperarm hyperarm.launch.py params_file:=/path/to/preset.yaml lockstep:=true
     ros2 launch hyperarm hyperarm.launch.py record:=true bag:=runs/my_run
     ros2 launch hyperarm hyperarm.launch.py namespace:=arm2   # a second arm beside the first
+    ros2 launch hyperarm hyperarm.launch.py rviz:=true        # and RViz2 on the backbone
 
 Every topic name is relative: under ``namespace:=arm2`` the state is /arm2/hyperarm/state,
-and the presets' ``/**/hyperarm_sim`` sections still match the namespaced nodes.
+and the presets' ``/**/hyperarm_sim`` sections still match the namespaced nodes. RViz2 runs
+in the same namespace, and its config (rviz/hyperarm.rviz) names the backbone relatively, so
+it shows /arm2/hyperarm/backbone there.
 """
 
 import os
@@ -47,6 +50,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument(
             'bag', default_value='hyperarm_bag',
             description='bag directory for the recorder (it must not hold a bag yet)'),
+        DeclareLaunchArgument(
+            'rviz', default_value='false',
+            description='true: also start RViz2 on the backbone marker (needs rviz2 installed)'),
         Node(package='hyperarm', executable='recorder_node', name='hyperarm_recorder',
              namespace=namespace,
              parameters=[params, {'output': LaunchConfiguration('bag')}], output='screen',
@@ -61,4 +67,8 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='hyperarm', executable='controller_node', name='hyperarm_controller',
              namespace=namespace,
              parameters=[params], output='screen'),
+        # In the arm's namespace, so that the config's relative topic resolves to this arm's.
+        Node(package='rviz2', executable='rviz2', namespace=namespace,
+             arguments=['-d', os.path.join(share, 'rviz', 'hyperarm.rviz')], output='screen',
+             condition=IfCondition(LaunchConfiguration('rviz'))),
     ])

@@ -2,8 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """The backbone animation: frames at the requested rate, bounded, and the right writer."""
 
+from pathlib import Path
+import subprocess
+
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.law.stability import certify
 from hyperarm_control.records import animation
 from hyperarm_control.records.run_analysis import analyse, ParameterChange, RunRecord
 from hyperarm_sim.errors import ParameterError
@@ -90,3 +94,32 @@ def test_animate_run_writes_an_analysed_run(tmp_path, gravity, short_run):
     path = animation.animate_run(tmp_path / 'run' / 'arm.gif', analyse(record), 5.0, 'test')
     with Image.open(path) as gif:
         assert abs(gif.n_frames - short_run.t[-1] * 5.0) <= 1
+
+
+def test_animate_run_draws_q_star_only_where_the_run_rests(monkeypatch, gravity, short_run):
+    drawn = []
+    monkeypatch.setattr(animation, 'write_animation',
+                        lambda *args, q_rest, **kwargs: drawn.append(q_rest))
+    stamps = np.round(short_run.t * 1e9).astype(np.int64)
+    for preset in (gravity, Preset.load('paper_section4')):
+        record = RunRecord(dict(preset.values), stamps, stamps.copy(), stamps.copy(),
+                           short_run.q, short_run.q_t)
+        animation.animate_run(Path('unused.gif'), analyse(record), 5.0)
+    stable, unstable = drawn
+    assert np.allclose(stable, certify(gravity.model, gravity.law).spectrum.equilibrium)
+    assert unstable is None
+
+
+def test_a_failing_movie_writer_is_one_line_and_leaves_no_partial_file(
+        tmp_path, monkeypatch, gravity, short_run):
+    target = tmp_path / 'arm.gif'
+
+    def fail(self, filename, **kwargs):
+        Path(filename).write_bytes(b'partial')
+        raise subprocess.CalledProcessError(
+            1, ['/usr/bin/ffmpeg', '-y'], '', 'ffmpeg version 6\nUnknown encoder libx264\n')
+    monkeypatch.setattr(matplotlib.animation.FuncAnimation, 'save', fail)
+    with pytest.raises(animation.AnimationError) as err:
+        animation.write_animation(target, gravity, short_run.t[:50], short_run.q[:50], 5.0)
+    assert str(err.value) == f'{target}: ffmpeg failed (exit status 1): Unknown encoder libx264'
+    assert not target.exists()

@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Bags without DDS: writer against the independent rosbags reader, layouts, cuts, bad input."""
 
+import contextlib
+import io
 import json
 from pathlib import Path
 import random
@@ -10,6 +12,7 @@ import subprocess
 import sys
 
 from geometry_msgs.msg import WrenchStamped
+from hyperarm_control.cli import main
 from hyperarm_control.records.analyze import analyze_bag, report_lines
 from hyperarm_control.records.bag_reader import BagReadError, file_records, MAGIC, read_bag
 from hyperarm_control.records.bag_writer import (BagWriter, message_definition, qos_yaml,
@@ -353,7 +356,20 @@ def test_a_bag_cut_anywhere_reads_a_prefix_or_says_why(tmp_path):
 
 
 def analyze(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([EXE, 'analyze', *args], capture_output=True, text=True, timeout=120)
+    """
+    Run ``hyperarm analyze ARGS`` in this process, as its entry point would; return the outcome.
+
+    In-process: a process start costs more CPU than most of these analyses. The executable
+    itself is run by test_bad_bags_get_one_line_and_exit_code_2.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(['analyze', *args])
+        except SystemExit as exit_:  # argparse's own exits
+            code = exit_.code
+    return subprocess.CompletedProcess(['hyperarm', 'analyze', *args], code, out.getvalue(),
+                                       err.getvalue())
 
 
 def one_line_error(proc: subprocess.CompletedProcess, *words: str) -> None:
@@ -365,7 +381,8 @@ def one_line_error(proc: subprocess.CompletedProcess, *words: str) -> None:
 
 
 def test_bad_bags_get_one_line_and_exit_code_2(tmp_path):
-    one_line_error(analyze(str(tmp_path / 'missing')), 'no such file')
+    one_line_error(subprocess.run([EXE, 'analyze', str(tmp_path / 'missing')],
+                                  capture_output=True, text=True, timeout=120), 'no such file')
     (tmp_path / 'empty.mcap').write_bytes(b'')
     one_line_error(analyze(str(tmp_path / 'empty.mcap')), 'empty file')
     (tmp_path / 'notes.mcap').write_text('not a bag\n')

@@ -8,14 +8,17 @@ import shutil
 import subprocess
 import sys
 
-from hyperarm_control.cli import main
+from hyperarm_control import cli_doc
+from hyperarm_control.cli import build_parser, main
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
+from hyperarm_sim.errors import ParameterError
 import numpy as np
 import pytest
 
 CERTIFY_KEYS = {'spectral_abscissa', 'unstable_modes', 'error_dynamics', 'conditions',
                 'desired_equilibrium_residual', 'stable'}
+CLI_DOC = Path(__file__).resolve().parents[1] / 'docs' / 'CLI.md'
 SIMULATE_KEYS = {'duration', 'nodes', 'dt', 'steps', 'final_e', 'max_abs_q', 'diverged',
                  'wall_s', 'real_time_factor'}
 
@@ -186,6 +189,14 @@ BAD_INPUTS = [
     (['nyquist', 'describing_function', '--amplitude', '1e-320'], '--amplitude'),
     (['tune', 'stable', '--as-simulated', '--search-nodes', '21', '--uncertainty', 'EI=100:200',
       '--samples', '0'], '--as-simulated'),
+    (['certify', 'stable', '--set', 'k1=-1'], 'k1: must be in [0, 1e+06] (got -1.0)'),
+    (['sweep', 'stable', '--k1', '0:1:2', '--k2', '0:1:2', '--set', 'k2=-0.5'], 'k2'),
+    (['simulate', 'stable', '--duration', '1', '--set', 'tracking_every=0'],
+     'tracking_every: must be >= 1 (got 0)'),
+    (['param', 'set', '/hyperarm_controller', 'k1'], 'set takes NODE NAME VALUE'),
+    (['param', 'list', '/hyperarm_controller', 'k1'], 'list takes NODE'),
+    (['param', 'frobnicate', '/hyperarm_controller'], 'frobnicate'),
+    (['param', 'get', '/hyperarm_controller', 'k1', '--timeout', '0'], '--timeout'),
 ]
 
 
@@ -203,6 +214,8 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, named):
     ('/**:\n  ros__parameters:\n    arm:\n      lenght: 1.0\n', 'arm.lenght'),
     ('hyperarm_controller:\n  ros__parameters:\n    arm:\n      length: 1.0\n', "'/**'"),
     ('/**:\n  ros__parameters:\n    grid:\n      nodes: many\n', 'grid.nodes'),
+    ('/**/hyperarm_controller:\n  ros__parameters:\n    k1: -1.0\n',
+     'k1: must be in [0, 1e+06] (got -1.0)'),
 ])
 def test_bad_params_file(capsys, tmp_path, content, named):
     path = tmp_path / 'bad.yaml'
@@ -230,5 +243,56 @@ def test_help_explains_the_commands():
     exe = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
     proc = subprocess.run([exe, '--help'], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0
-    for word in ('certify', 'simulate', 'demo', 'PARAMS', 'paper_section4'):
+    for word in ('certify', 'simulate', 'demo', 'param', 'PARAMS', 'paper_section4'):
         assert word in proc.stdout
+
+
+def test_the_cli_refuses_a_gain_the_controller_refuses_with_the_nodes_reason(capsys):
+    from hyperarm_sim.ros.node_support import within_limits
+    with pytest.raises(ParameterError) as node:
+        within_limits('k1', -1.0)  # the controller's check of a set k1 (an integer -1 too)
+    code, out, err = run_cli(capsys, 'certify', 'stable', '--set', 'k1=-1')
+    assert code == 2 and out == ''
+    assert err == f'hyperarm certify: error: {node.value}\n'
+
+
+@pytest.mark.parametrize('spelling', [['--k1', '-5:40:8'], ['--k1=-5:40:8']])
+def test_a_negative_range_parses_in_both_spellings(spelling):
+    args = build_parser().parse_args(['sweep', 'stable', *spelling, '--k2', '-1.5:6:3'])
+    assert args.k1 == (-5.0, 40.0, 8) and args.k2 == (-1.5, 6.0, 3)
+
+
+def test_a_negative_value_reaches_the_options_own_check(capsys):
+    """Not "expected one argument": the option's type sees the value and names its rule."""
+    code, _, err = run_cli(capsys, 'tune', 'stable', '--uncertainty', 'b=0.4:0.6',
+                           '--k1', '-5:40')
+    assert code == 2 and 'argument --k1: takes LO:HI with 0 < LO' in err
+    args = build_parser().parse_args(['nyquist', 'stable', '--k2', '-1e-3', '-2'])
+    assert args.k2 == [-1e-3, -2.0]
+
+
+def test_certify_strict_exits_1_only_when_the_loop_is_not_certified(capsys):
+    small = ('--set', 'grid.nodes=21')
+    code, out, _ = run_cli(capsys, 'certify', 'paper_section4', '--strict', '--json', *small)
+    assert code == 1 and json.loads(out)['stable'] is False
+    code, out, _ = run_cli(capsys, 'certify', 'paper_section4', *small)
+    assert code == 0 and 'UNSTABLE' in out
+    code, out, _ = run_cli(capsys, 'certify', 'stable', '--strict', *small)
+    assert code == 0 and 'STABLE' in out
+
+
+def test_cli_md_is_what_the_generator_writes():
+    assert CLI_DOC.is_file(), f'docs/CLI.md is missing: generate it with `{cli_doc.COMMAND}`'
+    assert CLI_DOC.read_text() == cli_doc.render(), \
+        f'docs/CLI.md is stale: regenerate it with `{cli_doc.COMMAND}`'
+
+
+def test_cli_md_has_every_command_and_every_option():
+    text = cli_doc.render()
+    parser = build_parser()
+    for name, sub in cli_doc.commands(parser).items():
+        assert f'## `hyperarm {name}`' in text
+        section = text.split(f'## `hyperarm {name}`')[1].split('\n## ')[0]
+        for action in sub._actions:
+            for option in action.option_strings:
+                assert option in section, f'{name} {option}'

@@ -1,8 +1,13 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
-"""The stepper's vectorised sine against libm's, pointwise and over a real run of the arm."""
+"""The stepper's vectorised sine against the true sine, pointwise and over a real run."""
 
+from decimal import Decimal, localcontext
 import math
+import os
+from pathlib import Path
+import subprocess
+import sys
 
 from hyperarm_control.law.presets import Preset
 from hyperarm_sim.physics.fast_sine import (CORE_RANGE, ERROR_ULP, REDUCED_RANGE, scaled_sine,
@@ -17,10 +22,15 @@ RUN_S = 100.0
 STATE_BOUND = {'q': 1e-13, 'v': 2e-11, 'tau': 1e-12}
 """
 The stated bound on |fast run - libm run| over RUN_S of the gravity preset: q [rad], q_t
-[rad/s], tau [N m], every 10th tick. Each step the two loads differ by at most
-eta ERROR_ULP 2^-53 (eta = max profile = 2 N m/m), the same size as the rounding of one step;
-the closed loop is stable, so the difference stays at the level that a last-bit change of the
-initial state produces, which the test measures alongside."""
+[rad/s], tau [N m], every 10th tick. Each step the two loads differ by at most eta 2^-53
+times ERROR_ULP plus libm's own error (eta = max profile = 2 N m/m), the size of the rounding
+of one step; the closed loop is stable, so the difference stays at the level that a last-bit
+change of the initial state produces, which the test measures alongside."""
+PI = Decimal('3.1415926535897932384626433832795028841971693993751058209749445923078164')
+"""pi to 70 decimals, for a reference sine with no rounding of its own worth counting."""
+LONG_DOUBLE = np.finfo(np.longdouble).nmant >= 63
+needs_long_double = pytest.mark.skipif(
+    not LONG_DOUBLE, reason='the reference sine is sinl, which needs a 64-bit mantissa')
 
 
 def fast_sine(x: np.ndarray) -> np.ndarray:
@@ -31,10 +41,32 @@ def fast_sine(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def ulps_from_libm(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Distance of y from np.sin(x) in units in the last place of np.sin(x)."""
-    ref = np.sin(x)
-    return np.abs(y - ref) / np.spacing(np.abs(ref))
+def ulps_from_true_sine(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """
+    Return |y - sin x| in ulp of the true sin x: 2^(e - 53) for 2^(e - 1) <= |sin x| < 2^e.
+
+    The reference is sinl, within 2^-62 of sin x relative, so within 2^-9 ulp. |sin x| < 1
+    for every double x, so its ulp is that of [0.5, 1) also where sinl rounds it to 1.
+    """
+    ref = np.sin(x.astype(np.longdouble))
+    below_one = np.minimum(np.abs(ref), np.nextafter(np.longdouble(1.0), np.longdouble(0.0)))
+    ulp = np.ldexp(np.longdouble(1.0), np.frexp(below_one)[1] - 53)
+    return np.asarray(np.abs(y.astype(np.longdouble) - ref) / ulp, dtype=float)
+
+
+def correctly_rounded_sine(x: float) -> float:
+    """Return sin x rounded to the nearest double, from a 60-digit reduction and series."""
+    with localcontext() as context:
+        context.prec = 60
+        k = (Decimal(x) / PI).to_integral_value()
+        r = Decimal(x) - k * PI
+        term = total = r
+        n = 1
+        while abs(term) > abs(total) * Decimal(10) ** -58:
+            term *= -r * r / ((n + 1) * (n + 2))
+            total += term
+            n += 2
+        return float(-total if k % 2 else total)
 
 
 RANGES = {
@@ -45,28 +77,93 @@ RANGES = {
 }
 
 
+@needs_long_double
 @pytest.mark.parametrize('span', RANGES.values(), ids=RANGES.keys())
-def test_sine_stays_within_its_stated_ulps_of_libm(span):
-    x = np.random.default_rng(16).uniform(*span, 1_000_000)
-    ulps = ulps_from_libm(x, fast_sine(x))
+def test_sine_stays_within_its_stated_ulps_of_the_true_sine(span):
+    x = np.random.default_rng(16).uniform(*span, 300_000)
+    y = fast_sine(x)
+    assert ulps_from_true_sine(x, y).max() <= ERROR_ULP
+    # ulp(sin x) <= 2^-53, so the bound is also an absolute one
+    error = np.abs(y.astype(np.longdouble) - np.sin(x.astype(np.longdouble)))
+    assert float(error.max()) <= ERROR_ULP * 2.0 ** -53
+
+
+def doubles_nearest_multiples(step: float) -> np.ndarray:
+    """Return the doubles next to and at fl(k step), every k with |k step| <= REDUCED_RANGE."""
+    top = math.floor(REDUCED_RANGE / step)
+    multiples = np.arange(-top, top + 1, dtype=float) * step
+    x = np.concatenate([np.nextafter(multiples, -np.inf), multiples,
+                        np.nextafter(multiples, np.inf)])
+    return x[np.abs(x) <= REDUCED_RANGE]
+
+
+@needs_long_double
+def test_sine_near_every_multiple_of_half_pi_in_the_reduced_range():
+    """Here x - k pi cancels: |r| falls to 1.2e-18, where a bit lost in k pi is many ulp of r."""
+    x = doubles_nearest_multiples(math.pi / 2)
+    assert np.abs(x).max() > REDUCED_RANGE - 2.0
+    ulps = ulps_from_true_sine(x, fast_sine(x))
     assert ulps.max() <= ERROR_ULP
-    # |sin x| <= 1, so the ulp bound is also an absolute one
-    assert np.max(np.abs(fast_sine(x) - np.sin(x))) <= ERROR_ULP * 2.0 ** -53
+    # where sin x is small the reduction's half ulp of r and the final rounding are all
+    near_zero = np.abs(np.sin(x)) < 1e-6
+    assert near_zero.sum() > 600_000 and ulps[near_zero].max() <= 1.0
 
 
-def test_sine_near_multiples_of_half_pi_where_reduction_cancels():
-    k = np.arange(-400_000, 400_001, dtype=float)
-    x = np.concatenate([np.nextafter(k * (math.pi / 2), -np.inf), k * (math.pi / 2),
-                        np.nextafter(k * (math.pi / 2), np.inf)])
-    assert ulps_from_libm(x, fast_sine(x)).max() <= ERROR_ULP
+# The review's worst case of the three-double split of pi (3 ulp from np.sin, 3.35 from the
+# true sine), and the double nearest a multiple of pi with the smallest |x - k pi|.
+@pytest.mark.parametrize('x', [642615.9188844458, -642615.9188844458, 91.106186954104])
+def test_sine_where_the_reduction_cancels_most_is_within_an_ulp(x):
+    reference = correctly_rounded_sine(x)
+    assert 0.0 < abs(reference) < 1e-16
+    assert abs(fast_sine(np.array([x]))[0] - reference) <= math.ulp(reference)
+
+
+def test_the_reference_sine_is_right():
+    """The test above can fail only if its reference is the sine: check it on known values."""
+    assert correctly_rounded_sine(642615.9188844458) == float(np.sin(642615.9188844458))
+    assert correctly_rounded_sine(1.0) == 0.8414709848078965
+    assert correctly_rounded_sine(-3.0) == -0.1411200080598672
+
+
+UNFUSED = """
+import sys
+from hyperarm_sim.physics.fast_sine import scaled_sine
+import numpy as np
+x = np.load(sys.argv[1])
+out = np.empty_like(x)
+scaled_sine(x, np.ones_like(x), out)
+np.save(sys.argv[1], out)
+"""
+
+
+@needs_long_double
+def test_sine_stays_within_the_bound_without_fused_multiply_adds(tmp_path):
+    """On a CPU without FMA, which numba then compiles for, every product is rounded."""
+    x = np.concatenate([doubles_nearest_multiples(math.pi),
+                        np.random.default_rng(4).uniform(-4.0, 4.0, 300_000)])
+    path = tmp_path / 'x.npy'
+    np.save(path, x)
+    env = {**os.environ, 'NUMBA_CPU_NAME': 'generic', 'NUMBA_CACHE_DIR': str(tmp_path)}
+    subprocess.run([sys.executable, '-c', UNFUSED, str(path)], env=env, check=True,
+                   timeout=120, cwd=Path(__file__).resolve().parents[1])
+    unfused = np.load(path)
+    assert not np.array_equal(unfused, fast_sine(x))  # another rounding of the same sine
+    assert ulps_from_true_sine(x, unfused).max() <= ERROR_ULP
 
 
 def test_sine_is_libms_beyond_the_range_and_for_non_finite_values():
     x = np.array([REDUCED_RANGE * 1.5, -1e12, 1e300, 3.0])
     assert np.array_equal(fast_sine(x)[:3], [math.sin(v) for v in x[:3]])
-    assert ulps_from_libm(x[3:], fast_sine(x)[3:]).max() <= ERROR_ULP
+    assert abs(fast_sine(x)[3] - correctly_rounded_sine(3.0)) <= ERROR_ULP * math.ulp(0.14)
     assert np.isnan(fast_sine(np.array([np.inf, -np.inf, np.nan, 1.0]))[:3]).all()
-    assert fast_sine(np.zeros(5)).tolist() == [0.0] * 5
+
+
+@pytest.mark.parametrize('beyond', [0.0, 1.0], ids=['core loop', 'reduced loop'])
+def test_sine_of_a_zero_is_that_zero(beyond):
+    out = np.empty(4)
+    scaled_sine_checked(np.array([-0.0, 0.0, -0.0, 0.0]), np.ones(4), out, beyond)
+    assert out.tolist() == [0.0] * 4
+    assert np.signbit(out).tolist() == [True, False, True, False]
 
 
 def test_which_loop_runs_never_changes_a_bit():
@@ -76,11 +173,11 @@ def test_which_loop_runs_never_changes_a_bit():
     core, reduced = np.empty_like(x), np.empty_like(x)
     scaled_sine_checked(x, scale, core, 0.0)
     scaled_sine_checked(x, scale, reduced, 1.0)  # as if some node were beyond the core
-    assert np.array_equal(core, reduced)
+    assert np.array_equal(core.view(np.int64), reduced.view(np.int64))
     mixed = np.append(x, 2.5)
     out = np.empty_like(mixed)
     scaled_sine(mixed, np.append(scale, 1.0), out)
-    assert np.array_equal(out[:-1], core)
+    assert np.array_equal(out[:-1].view(np.int64), core.view(np.int64))
 
 
 def test_a_nan_node_leaves_the_other_nodes_alone():

@@ -2,11 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """What each figure shows a reader, read back from its artists: bands, limits, scales, axes."""
 
+import re
+
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records import figures
+from hyperarm_control.records.rest_point import run_rest_point
 from hyperarm_control.study import nyquist as ny
 from hyperarm_control.study.gain_map import gain_map
 from hyperarm_control.study.gain_map_figure import gain_map_figure
@@ -55,14 +58,25 @@ def test_error_figure_draws_the_2_percent_band_and_the_printed_settling_time(gra
     assert 'gravity: k1 18, k2 2' in figure_text(fig)
 
 
-def test_a_diverging_e_gets_no_settling_band_or_time():
-    t = np.linspace(0.0, 3.0, 301)
+@pytest.mark.parametrize('rate, settles', [(1e3, 2.994), (1e2, 3.0)])
+def test_a_diverging_e_sampled_at_1_khz_or_100_hz_gets_no_settling_band_or_time(rate, settles):
+    t = np.arange(0.0, 3.0 + 0.5 / rate, 1.0 / rate)
     e = np.exp(3.0 * t)
-    assert settling_time(t, e) == pytest.approx(3.0)  # the rule's answer: the last sample
+    # The band about the last sample: at 1 kHz the rule has e^(3t) settle before the end.
+    assert settling_time(t, e) == pytest.approx(settles)
     fig = figures.error_figure(t, e, 1.107)
     for ax in fig.axes:
         assert not labelled(ax, '2 % band') and not labelled(ax, 'settling time')
-    assert fig.axes[1].get_title().startswith('not settled')
+    assert fig.axes[1].get_title() == 'not settled: e grows: its largest swing is in the ' \
+        'last 10% of the run'
+
+
+def test_an_e_that_keeps_swinging_or_is_not_finite_has_not_settled():
+    t = np.arange(0.0, 10.0005, 1e-3)
+    assert 'leaves its 2 % band' in figures.unsettled(t, np.exp(-0.05 * t) * np.sin(6.0 * t))
+    assert figures.unsettled(t, np.where(t < 9.0, np.exp(-t), np.nan)) == 'e is not finite'
+    # Decaying with a late, small ripple: settled, as the band says.
+    assert figures.unsettled(t, np.exp(-2.0 * t) * np.cos(5.0 * t)) == ''
 
 
 def test_moment_figure_marks_the_limit_and_explains_the_moment_at_t_0(gravity_run):
@@ -71,7 +85,9 @@ def test_moment_figure_marks_the_limit_and_explains_the_moment_at_t_0(gravity_ru
     # As a bag holds it: the safe moment sent with the initial state, then the law's answers.
     t = np.concatenate([[0.0], r.t + preset.sim.dt])
     tau = np.concatenate([[preset.values['safe_moment']], r.tau])
-    fig = figures.moment_figure(t, tau, preset=preset)
+    initial = preset.initial_state()
+    fig = figures.moment_figure(t, tau, preset=preset, first_state=(initial.q, initial.v),
+                                tau_rest=gravity_run.certificate.spectrum.equilibrium_tau)
     ax = fig.axes[0]
     levels = {float(line.get_ydata()[0]) for line in ax.get_lines()
               if line.get_linestyle() == '--'}
@@ -85,13 +101,45 @@ def test_moment_figure_marks_the_limit_and_explains_the_moment_at_t_0(gravity_ru
     data, = labelled(ax, 'tau(t), applied')
     assert np.array_equal(data.get_ydata(), tau)  # nothing cut
     assert ax.get_ylim()[1] > tau.max()
-    assert f'= {answer:.4g} N m' in figure_text(fig)
+    text = figure_text(fig)
+    assert f'= {answer:.4g} N m' in text and 'clipped' not in text
+    tau_star = gravity_run.certificate.spectrum.equilibrium_tau
+    assert f'settles to tau* = {tau_star:+.4g} N m' in text and 'decays' not in text
+
+
+def test_a_saturated_first_moment_is_shown_clipped_and_its_terms_sum_to_the_unclipped():
+    preset = Preset.load('stable', ['tau_limit=5', 'safe_moment=-7'])
+    initial = preset.initial_state()
+    unclipped = preset.law.feedback.unclipped(initial.q, initial.v)
+    assert unclipped > 5.0
+    # As a bag starting at t = 2 s holds it: the safe moment, limited, then the law's answers.
+    t = np.array([2.0, 2.001, 2.002])
+    tau = np.array([-5.0, 5.0, 5.0])
+    fig = figures.moment_figure(t, tau, preset=preset, first_state=(initial.q, initial.v),
+                                tau_rest=None)
+    text = ' '.join(figure_text(fig).split())
+    terms = [float(x) for x in re.findall(r'\(([+-][0-9.e+-]+)\)', text.split('answers')[1]
+                                          .split('=')[0])]
+    assert sum(terms) == pytest.approx(unclipped, rel=1e-3)
+    assert f'= {unclipped:.4g} N m, clipped to ±tau_limit = +5 N m' in text
+    assert 'settles' not in text
+    ax = fig.axes[0]
+    law, = labelled(ax, 'the law at t = 2 s')
+    assert law.get_xdata()[0] == 2.0 and law.get_ydata()[0] == 5.0
+    safe, = labelled(ax, 'safe moment -5 N m')
+    assert safe.get_xdata()[0] == 2.0
+    # A run that ends saturated is not said to settle at tau*, which holds q*.
+    fig = figures.moment_figure(t, -tau, preset=preset, first_state=(initial.q, initial.v),
+                                tau_rest=-4.125)
+    text = ' '.join(figure_text(fig).split())
+    assert 'this run ends at the limit (-5 N m)' in text and 'settles' not in text
 
 
 def test_the_state_surface_has_a_colour_bar_and_q_d_in_view(gravity_run):
     preset, r = gravity_run.preset, gravity_run.result
+    rest = run_rest_point(preset, gravity_run.certificate, ())
     fig = figures.state_surface_figure(r.t, preset.grid.s, r.q, preset.law.q_desired,
-                                       q_rest=gravity_run.certificate.spectrum.equilibrium)
+                                       q_rest=rest.q)
     surface_axes, shapes = fig.axes[0], shapes_axes(fig)
     surface = surface_axes.collections[0]
     assert surface.colorbar is not None
@@ -99,7 +147,8 @@ def test_the_state_surface_has_a_colour_bar_and_q_d_in_view(gravity_run):
     assert surface_axes.get_zscale() == 'linear'
     desired, = labelled(shapes, 'q_d(s), desired')
     assert np.array_equal(desired.get_ydata(), preset.law.q_desired)
-    assert labelled(shapes, "the closed loop's equilibrium")
+    rested, = labelled(shapes, 'where the loop rests')
+    assert np.array_equal(rested.get_ydata(), gravity_run.certificate.spectrum.equilibrium)
     # Drawn in call order, so q_d on the far edge is never behind the surface.
     assert surface_axes.computed_zorder is False
 
@@ -122,8 +171,11 @@ def test_lyapunov_figure_draws_v_about_the_rest_point_and_v_s_floor_about_y_d(gr
     e_ddot = error_acceleration(preset.model, preset.law, r.q, r.q_t, r.tau)
     v_rest = lyapunov(cert.weights, preset.arm.inertia_density, r.e - e_rest, run.e_dot,
                       e_ddot)
-    fig = figures.lyapunov_figure(r.t, run.lyapunov, {'certified e rate': cert.error.rate},
-                                  v_rest=v_rest, e_rest=e_rest, alpha=cert.weights.alpha,
+    slopes = [figures.e_rate_slope('certified e rate', cert.error.rate),
+              figures.remark1_slope(0.1, established=True),
+              figures.remark1_slope(0.2, established=False)]
+    fig = figures.lyapunov_figure(r.t, run.lyapunov, slopes, gravity=True, v_rest=v_rest,
+                                  e_rest=e_rest, alpha=cert.weights.alpha,
                                   abscissa=cert.spectrum.abscissa)
     ax = fig.axes[0]
     main, = labelled(ax, 'about the rest point')
@@ -135,8 +187,28 @@ def test_lyapunov_figure_draws_v_about_the_rest_point_and_v_s_floor_about_y_d(gr
     assert run.lyapunov[-1] > 0.5 * level > 10.0 * v_rest[-1]
     envelope, = labelled(ax, 'certified e rate')
     assert envelope.get_ydata()[0] == pytest.approx(v_rest[0])
+    assert envelope.get_label().endswith("e's own dynamics, not a bound on V")
+    bound, unproven = labelled(ax, 'Remark 1 (3.21)')
+    assert bound.get_label().startswith('V(0) exp(-2 × 0.05 t)')
+    assert bound.get_label().endswith('a bound on V along the exact e-dynamics (3.18)')
+    assert unproven.get_label().endswith('no bound on V')
     assert labelled(ax, 'full loop abscissa')
-    assert 'not bounds on V' in figure_text(fig)
+    text = ' '.join(figure_text(fig).split())
+    assert 'through gravity and the simulated loop (time stepping' in text
+    assert 'through the grid' not in text
+
+
+def test_lyapunov_slopes_start_at_and_are_labelled_by_the_first_positive_sample():
+    t = np.linspace(0.0, 2.0, 201)
+    v = np.where(t < 0.5, -1.0, np.exp(-t))
+    fig = figures.lyapunov_figure(t, v, [figures.e_rate_slope('fitted', 0.5)], gravity=False)
+    ax = fig.axes[0]
+    slope, = labelled(ax, 'fitted')
+    assert slope.get_label().startswith('V(0.5 s) exp(-2 × 0.5 (t - 0.5))')
+    first = np.argmax(v > 0)
+    assert slope.get_ydata()[first] == pytest.approx(v[first])
+    text = ' '.join(figure_text(fig).split())
+    assert 'the slopes start at t = 0.5 s' in text and 'through the simulated loop' in text
 
 
 @pytest.fixture(scope='module')

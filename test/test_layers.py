@@ -20,7 +20,8 @@ ROSDEP_KEYS = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-numba',
     'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
     'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
-    'rosbags': 'python3-rosbags-pip', 'ament_index_python': 'ament_index_python',
+    'rosbags': 'python3-rosbags-pip', 'foxglove': 'python3-foxglove-sdk-pip',
+    'ament_index_python': 'ament_index_python',
     'launch': 'launch', 'launch_ros': 'launch_ros',
 }
 """Import name -> rosdep key, for the imports whose key is not the import name itself."""

@@ -3,6 +3,7 @@
 """The semi-discrete arm and its stepper against exact solutions of (2.1)-(2.3)."""
 
 import math
+from types import SimpleNamespace
 
 from hyperarm_sim.physics.arm import ArmParams
 from hyperarm_sim.physics.feedback import LinearFeedback
@@ -214,3 +215,30 @@ def test_a_step_does_not_depend_on_where_the_state_arrays_lie():
         assert state.q is arrays[0] and state.v is arrays[1]
         finals.append(np.concatenate([state.q, state.v]))
     assert all(np.array_equal(final, finals[0]) for final in finals)
+
+
+@pytest.mark.parametrize('wrong', ['state.q', 'state.v', 'feedback.gain_q', 'feedback.gain_v',
+                                   'record.q', 'record.v'])
+def test_an_argument_of_the_wrong_size_is_refused_before_any_step(wrong):
+    """A length-1 gain would broadcast to every node; a short state would run, then fail."""
+    model = ArmModel.build(RESTORING, 33)
+    state = ArmState(np.full(33, 0.1), np.zeros(33))
+    # a stand-in, as LinearFeedback itself refuses gains of two lengths
+    feedback = SimpleNamespace(offset=0.5, gain_q=np.full(33, -1.0), gain_v=np.zeros(33),
+                               limit=math.inf)
+    record = Trajectory(10, 33)
+    owner, field = {'state': state, 'feedback': feedback, 'record': record}[wrong.split('.')[0]], \
+        wrong.split('.')[1]
+    if owner is record:
+        setattr(owner, field, np.zeros((10, 32)))
+    else:  # a length-1 gain broadcasts; so would a length-1 state
+        setattr(owner, field, getattr(owner, field)[:1].copy())
+    with pytest.raises(ValueError, match=rf'{wrong} must have shape \(33,\)'):
+        VerletStepper(model, 1e-3).advance(state, 10, 1, feedback, record)
+    assert state.t == 0.0 and record.count == 0
+
+
+def test_hold_refuses_a_state_of_the_wrong_size():
+    stepper = VerletStepper(ArmModel.build(RESTORING, 33), 1e-3)
+    with pytest.raises(ValueError, match=r'^state.q must have shape \(33,\)'):
+        stepper.hold(ArmState(np.zeros(34), np.zeros(34)), 10, 1, 0.5)

@@ -44,7 +44,7 @@ def install_tree(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize('name', ['hyperarm', 'sim_node', 'controller_node', 'recorder_node',
-                                  'analysis_node'])
+                                  'analysis_node', 'view_node', 'player_node'])
 def test_colcon_installs_executables_where_ros2_run_looks(install_tree, name):
     exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / name
     assert exe.is_file() and os.access(exe, os.X_OK)
@@ -68,9 +68,14 @@ def test_launch_file_is_installed_and_starts_both_nodes(install_tree):
     assert 'generate_launch_description' in functions
     nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
              and getattr(n.func, 'id', None) == 'Node']
-    executables = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
-    assert executables == {'sim_node', 'controller_node', 'recorder_node'}
-    for exe in executables:
+    started = [{kw.arg: kw.value.value for kw in n.keywords
+                if kw.arg in ('package', 'executable') and isinstance(kw.value, ast.Constant)}
+               for n in nodes]
+    ours = {n['executable'] for n in started if n.get('package') == 'hyperarm'}
+    assert ours == {'sim_node', 'controller_node', 'recorder_node'}
+    assert [n for n in started if n.get('package') != 'hyperarm'] == [
+        {'package': 'rviz2', 'executable': 'rviz2'}]  # only with rviz:=true
+    for exe in ours:
         assert (install_tree / 'hyperarm' / 'lib' / 'hyperarm' / exe).is_file()
 
 
@@ -90,3 +95,20 @@ def test_installed_cli_finds_presets_through_the_ament_index(install_tree, tmp_p
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)['stable'] is True
+
+
+def test_installed_cli_writes_the_installed_foxglove_layout(install_tree, tmp_path):
+    layout = install_tree / 'hyperarm' / 'share' / 'hyperarm' / 'foxglove' / 'hyperarm_layout.json'
+    assert json.loads(layout.read_text()) == json.loads(
+        (ROOT / 'foxglove' / 'hyperarm_layout.json').read_text())
+    exe = install_tree / 'hyperarm' / 'lib' / 'hyperarm' / 'hyperarm'
+    script = (f'source {install_tree}/setup.bash && cd {tmp_path} && '
+              f'{exe} view --namespace /arm1 --layout-out arm1.json')
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    env['PATH'] = f'{Path(sys.executable).parent}:{env["PATH"]}'
+    proc = subprocess.run(['bash', '-c', script], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    written = json.loads((tmp_path / 'arm1.json').read_text())
+    assert written['configById']['DiagnosticSummary!hyperarm']['topicToRender'] == \
+        '/arm1/diagnostics'

@@ -161,6 +161,8 @@ def test_the_dataclass_rules_raise_with_the_parameters_name():
          'command_timeout: must be > 0 (got 0.0)'),
         (lambda: LoopSettings(period_ns=1, wait_for_subscribers=1.5),
          'wait_for_subscribers: must be an integer (got 1.5)'),
+        (lambda: NodeSettings(tracking_every=0), 'tracking_every: must be >= 1 (got 0)'),
+        (lambda: coerce('tracking_every', -3), 'tracking_every: must be >= 1 (got -3)'),
     ]
     for build, message in cases:
         with pytest.raises(ParameterError) as err:

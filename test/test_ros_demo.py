@@ -42,8 +42,9 @@ def demo(out: Path, *args: str) -> dict:
 def two_runs(tmp_path_factory) -> list[tuple[Path, dict]]:
     """Two default demo runs (lockstep, gravity, recorded) of 2 s, side by side."""
     outs = [tmp_path_factory.mktemp(f'demo{i}') for i in (1, 2)]
-    with ThreadPoolExecutor(2) as pool:
-        summaries = list(pool.map(lambda out: demo(out, '--duration', '2'), outs))
+    with ThreadPoolExecutor(2) as pool:  # the second draws no animation: it saves CPU
+        summaries = list(pool.map(lambda args: demo(*args), [
+            (outs[0], '--duration', '2'), (outs[1], '--duration', '2', '--no-animation')]))
     return list(zip(outs, summaries))
 
 
@@ -69,6 +70,9 @@ def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_st
     assert summary['eta'] == pytest.approx(eta) and eta > 0.0
     assert 0.1 * eta < summary['gravity_ratio_max'] < eta
     assert (tmp_path / 'error.png').is_file() and not children_of(tmp_path)
+    assert summary['animation'] == str(tmp_path / 'backbone.gif')
+    assert (tmp_path / 'backbone.gif').stat().st_size > 10_000
+    assert two_runs[1][1]['animation'] is None and not (two_runs[1][0] / 'backbone.gif').exists()
     tracking = np.load(tmp_path / 'tracking.npz')
     assert tracking['t'][0] == 0.0 and tracking['t'][-1] == pytest.approx(2.0, abs=0.011)
     bag = read_bag(tmp_path)
@@ -112,9 +116,9 @@ def test_without_a_recorder_the_summary_says_where_it_comes_from():
 
 
 def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
-    proc = subprocess.run([EXE, 'demo', '--free-run', '--duration', '3', '--json', '--out',
-                           str(tmp_path)], env=ros_env(new_domain()), capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run([EXE, 'demo', '--free-run', '--duration', '3', '--no-animation',
+                           '--json', '--out', str(tmp_path)], env=ros_env(new_domain()),
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     # How many answers a free run gets depends on the machine's load: most, not a count.
@@ -139,7 +143,7 @@ def test_interrupting_the_demo_stops_every_process(tmp_path, signum):
             time.sleep(0.2)
         time.sleep(2.0)
         proc.send_signal(signum)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -4,7 +4,7 @@
 Recording over DDS, end to end.
 
 A live run into a bag, with both cores busy, read back by our reader, by rosbags and by mcap;
-analysis against the offline run; playback into the analysis node; a state re-sent in
+analysis against the offline run; ``hyperarm play`` into the analysis node; a state re-sent in
 lockstep, recorded once; kill -9 and SIGTERM of the recorder.
 """
 
@@ -25,15 +25,15 @@ from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records.bag_reader import read_bag
 from hyperarm_control.records.run_analysis import fitted_decay_rate
-from hyperarm_sim.interface import LOOP_QOS, RECORDER_NODE
+from hyperarm_sim.interface import ANALYSIS_NODE, LOOP_QOS, RECORDER_NODE
 from mcap.reader import make_reader
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import (diagnostic_values, new_domain, node_process, output, probe, ROOT,
                          ros_env, stop)
+from ros_player import follows, player_process, replayed, resume
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -77,7 +77,7 @@ def lockstep_bag(tmp_path_factory) -> Path:
     """
     run = tmp_path_factory.mktemp('lockstep')
     with subprocess.Popen([EXE, 'demo', '--lockstep', '--duration', str(DURATION), '--json',
-                           '--out', str(run)], env=ros_env(new_domain()),
+                           '--no-animation', '--out', str(run)], env=ros_env(new_domain()),
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         try:
             deadline = time.monotonic() + 120
@@ -202,32 +202,13 @@ def test_analyze_of_a_lockstep_bag_equals_the_offline_run(analysed):
 
 
 def play(bag: Path, domain: int) -> int:
-    """Publish a bag's messages with their recorded timing, as ``ros2 bag play`` does."""
-    with probe(domain) as p, next(bag.glob('*.mcap')).open('rb') as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        publishers = {}
-        for channel in summary.channels.values():
-            schema = summary.schemas[channel.schema_id].name
-            package, _, name = schema.split('/')
-            cls = getattr(__import__(f'{package}.msg', fromlist=[name]), name)
-            reliable = 'reliability: reliable' in channel.metadata['offered_qos_profiles']
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                             reliability=ReliabilityPolicy.RELIABLE if reliable
-                             else ReliabilityPolicy.BEST_EFFORT)
-            publishers[channel.id] = p.node.create_publisher(cls, channel.topic, qos)
-        p.spin_until(lambda: p.node.count_subscribers('/hyperarm/state') > 0, 60,
-                     'the analysis node')
-        p.spin_for(1.0)
-        sent, start, first = 0, time.monotonic_ns(), None
-        for _, channel, message in reader.iter_messages(log_time_order=True):
-            first = message.log_time if first is None else first
-            delay = (message.log_time - first) - (time.monotonic_ns() - start)
-            if delay > 0:
-                time.sleep(delay * 1e-9)
-            publishers[channel.id].publish(message.data)
-            sent += 1
-        p.spin_for(1.0)
+    """Replay a bag with ``hyperarm play`` once the analysis node follows its 1 kHz topics."""
+    # At half speed: the commands are best effort, and a reader starved of CPU loses some.
+    with probe(domain) as p, player_process(domain, bag, '--rate', '0.5') as player:
+        resume(p, player, lambda: all(follows(p, ANALYSIS_NODE, t) for t in (
+            '/hyperarm/state', '/hyperarm/tendon_moment_cmd', '/hyperarm/tendon_moment')))
+        sent = replayed(player)
+        p.spin_for(1.0)  # the analysis node's loop thread takes the last ones
     return sent
 
 

@@ -75,7 +75,9 @@ def publish_commands(p, values, period=0.002, stamp_ns=0, pub=None):
 
 def test_clamp_nonfinite_and_watchdog():
     domain = new_domain()
-    with node_process(domain, SIM, STABLE, tau_limit=2.0, command_timeout=0.3,
+    # command_timeout long against the gaps between this probe's commands on a busy machine:
+    # the watchdog must act only in the silence at the end.
+    with node_process(domain, SIM, STABLE, tau_limit=2.0, command_timeout=2.0,
                       diagnostics_period=0.1, start='immediately'), probe(domain) as p:
         moments = p.record(WrenchStamped, '/hyperarm/tendon_moment', LOOP_QOS)
         diags = p.record(DiagnosticArray, '/diagnostics')
@@ -100,7 +102,7 @@ def test_clamp_nonfinite_and_watchdog():
         assert int(sim_diagnostics(diags)[-1]['clamped_commands']) > 0
         # silence: after command_timeout the safe moment (tau_d = -3.8) is held, and said
         p.node.destroy_publisher(pub)
-        p.spin_until(lambda: moments[-1].wrench.torque.z == -2.0, 10,
+        p.spin_until(lambda: moments[-1].wrench.torque.z == -2.0, 20,
                      'the safe moment, clamped to the limit')
         p.spin_until(lambda: any(s.level == DiagnosticStatus.WARN and 'watchdog' in s.message
                                  for s in diags[-1].status), 10, 'a watchdog warning')

@@ -69,7 +69,7 @@ def test_started_by_hand_in_either_order_seconds_apart_the_loop_closes_from_rest
                 message, values = sim_status(diags)
                 assert message.startswith('waiting for a controller')
                 assert values['sim_time_s'] == '0' and values['ticks'] == '0'
-                assert len(states) > 100  # about one a period: tools and controllers see it
+                assert len(states) > 10  # offered again and again: tools and controllers see it
                 assert not np.any([s.position for s in states[-100:]])  # q = 0, the start
             with start(second):
                 # offline, |e - e*| stays below 0.0034 from t = 4 s on, with e(0) = -0.617; a

@@ -6,10 +6,10 @@ from pathlib import Path
 from typing import Any
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.records import figures
 from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
 from hyperarm_control.records.bag_writer import DROPPED_REPEATS
+from hyperarm_control.records.rest_point import RestPoint, run_rest_point
 from hyperarm_control.records.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
 from hyperarm_sim.config.params import read_params_file, resolve_preset
 from hyperarm_sim.interface import join_namespace, STATE
@@ -51,12 +51,14 @@ def resent_states(bag: Bag) -> int:
     return dropped + kept
 
 
-def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def lyapunov_series(metrics: dict[str, Any], rest: RestPoint | None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """
     Return t and V(t) (3.13) on up to MAX_LYAPUNOV_SAMPLES states, with the applied moment.
 
-    V twice: of e = y - y_d, and about the rest point, of e - e* (e* the certificate's
-    closed_loop_final_e), the one that decays where q_d is no equilibrium.
+    V twice: of e = y - y_d, and about the rest point ``rest`` (:func:`run_rest_point`'s), of
+    e - e*, the one that decays where q_d is no equilibrium; None where the arm rests nowhere.
+    e'' is the recorded arm's, the plant model's where plant.* overrides make it differ.
     """
     series = metrics['_series']
     t, q = series['t'], series['q']
@@ -65,13 +67,13 @@ def lyapunov_series(metrics: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np
     v_rows = series['v'][rows]
     tau = np.interp(t[rows], series['tm'], series['tau']) if series['tau'].size else \
         np.full(rows.size, preset.law.gains.tau_d)
-    e_ddot = error_acceleration(preset.model, preset.law, q[rows], v_rows, tau)
+    e_ddot = error_acceleration(preset.plant_model, preset.law, q[rows], v_rows, tau)
     weights = series['certificate'].weights
     value = lyapunov(weights, preset.arm.inertia_density, series['e'][rows],
                      series['e_dot'][rows], e_ddot)
-    e_rest = series['certificate'].equilibrium.closed_loop_final_e
-    about_rest = lyapunov(weights, preset.arm.inertia_density, series['e'][rows] - e_rest,
-                          series['e_dot'][rows], e_ddot)
+    about_rest = None if rest is None else lyapunov(
+        weights, preset.arm.inertia_density, series['e'][rows] - rest.e,
+        series['e_dot'][rows], e_ddot)
     return t[rows], value, about_rest
 
 
@@ -90,29 +92,28 @@ def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
     certificate = series['certificate']
     marks = _marks(series['changes'])
     caption = figures.run_caption(preset)
-    # A live change of the law moves the rest point: the certificate's is the first law's.
-    law_changed = any(c.name in PDLaw.PARAMETERS for c in series['changes'])
+    rest = run_rest_point(preset, certificate, series['changes'])
     written = [
         figures.state_surface(out / 'state_surface.png', t, preset.grid.s, series['q'],
                               preset.law.q_desired, f'q(t, s), {label}',
-                              q_rest=None if law_changed else certificate.spectrum.equilibrium,
-                              caption=caption),
-        figures.error_plot(out / 'error.png', t, series['e'], metrics['predicted_final_e'],
-                           f'e(t), {label}', caption=caption),
+                              q_rest=None if rest is None else rest.q, caption=caption),
+        figures.error_plot(out / 'error.png', t, series['e'],
+                           None if rest is None else rest.e, f'e(t), {label}',
+                           caption=caption),
         figures.moment_plot(out / 'moment.png', series['tm'], series['tau'],
                             f'applied tendon moment, {label}', preset=preset,
-                            first_state=(series['q'][0], series['v'][0]), caption=caption),
+                            first_state=(series['q'][0], series['v'][0]),
+                            tau_rest=None if rest is None else rest.tau, caption=caption),
     ]
-    tv, value, about_rest = lyapunov_series(metrics)
-    e_rest = certificate.equilibrium.closed_loop_final_e
-    # Only a stable loop rests at e*: an unstable one is drawn about y_d alone.
-    rest = {} if law_changed or not certificate.stable or not np.isfinite(e_rest) else {
-        'v_rest': about_rest, 'e_rest': e_rest, 'alpha': certificate.weights.alpha}
-    rates = {'fitted': metrics['decay_rate'],
-             'certified e rate': metrics['certified_error_decay_rate']}
+    tv, value, about_rest = lyapunov_series(metrics, rest)
+    about = {} if rest is None else {'v_rest': about_rest, 'e_rest': rest.e,
+                                     'alpha': certificate.weights.alpha}
+    slopes = [figures.e_rate_slope('fitted', metrics['decay_rate']),
+              figures.e_rate_slope('certified e rate', metrics['certified_error_decay_rate'])]
     written.append(figures.lyapunov_plot(
-        out / 'lyapunov.png', tv, value, rates, f'V(t), {label}',
-        abscissa=metrics['certified_spectral_abscissa'], caption=caption, **rest))
+        out / 'lyapunov.png', tv, value, slopes, f'V(t), {label}',
+        gravity=bool(preset.plant.rho_g), abscissa=metrics['certified_spectral_abscissa'],
+        caption=caption, **about))
     curves, desired = backbone_snapshots(preset, t, series['q'])
     written.append(figures.backbone_plot(out / 'backbone.png', curves, desired,
                                          f'backbone snapshots, {label}', caption=caption))

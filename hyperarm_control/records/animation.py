@@ -14,10 +14,12 @@ its ffmpeg writer, only where ffmpeg is installed.
 """
 
 from dataclasses import dataclass
+import logging
 import math
 from pathlib import Path
+import subprocess
 
-from hyperarm_control.law.pd_law import PDLaw
+from hyperarm_control.records.rest_point import run_rest_point
 from hyperarm_control.records.run_analysis import AnalysisError, law_segments
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.kinematics import backbone
@@ -28,13 +30,29 @@ import numpy as np
 DEFAULT_FPS = 20.0
 MAX_FRAMES = 600
 """At 20 fps, 30 s of run in real time; a longer run plays faster. Each frame is a full draw
-of the figure (FuncAnimation saves without blitting), about 0.1 s on the project's VM."""
+of the figure (FuncAnimation saves without blitting): the bound keeps the work bounded."""
 MAX_FPS = 100.0
 """GIF frame delays are whole centiseconds: more than 100 frames per second cannot play."""
 SUFFIXES = ('.gif', '.mp4')
 DPI = 80
 MARGIN = 0.08
 """Of the swept extent, around the drawing, so the tip never touches the frame."""
+
+
+class AnimationError(RuntimeError):
+    """The movie writer (ffmpeg) failed; the message is one line: the file, and why."""
+
+
+def _not_writer_output(record: logging.LogRecord) -> bool:
+    """Drop matplotlib's multi-line log of a failed writer's output: AnimationError says it."""
+    return not str(record.msg).startswith(('MovieWriter stdout', 'MovieWriter stderr'))
+
+
+def _last_line(text) -> str:
+    if isinstance(text, bytes):
+        text = text.decode(errors='replace')
+    lines = [line.strip() for line in (text or '').splitlines() if line.strip()]
+    return lines[-1] if lines else ''
 
 
 def check_target(path: Path, fps: float) -> None:
@@ -134,7 +152,10 @@ def write_animation(path: Path, preset, t: np.ndarray, q: np.ndarray,
     ``t``, ``q``, ``changes`` and ``max_frames`` are :func:`plan_frames`'; ``e``, where
     given, is printed beside the time. ``q_rest``, where given, is drawn too: the shape the
     loop settles at, which is not q_d when q_d is no equilibrium of the arm (under gravity,
-    say). Returns ``path``; raises ParameterError for a target :func:`check_target` refuses.
+    say); give only :func:`~hyperarm_control.records.rest_point.run_rest_point`'s, None where
+    the loop rests nowhere. Returns ``path``; raises ParameterError for a target
+    :func:`check_target` refuses, and AnimationError where the writer fails (ffmpeg exits
+    with an error, or stops reading frames), the partial file removed.
     """
     check_target(path, fps)
     plan = plan_frames(preset, t, q, fps, changes, max_frames)
@@ -189,7 +210,21 @@ def write_animation(path: Path, preset, t: np.ndarray, q: np.ndarray,
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     movie = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
-    movie.save(str(path), writer=_writer(path, fps), dpi=DPI)
+    log = logging.getLogger(animation.__name__)
+    log.addFilter(_not_writer_output)
+    try:
+        movie.save(str(path), writer=_writer(path, fps), dpi=DPI)
+    except subprocess.CalledProcessError as err:
+        Path(path).unlink(missing_ok=True)
+        why = _last_line(err.stderr)
+        writer = Path(str(err.cmd[0])).name if err.cmd else 'the movie writer'
+        raise AnimationError(f'{path}: {writer} failed (exit status {err.returncode})'
+                             + (f': {why}' if why else '')) from None
+    except BrokenPipeError:
+        Path(path).unlink(missing_ok=True)
+        raise AnimationError(f'{path}: the movie writer stopped reading frames') from None
+    finally:
+        log.removeFilter(_not_writer_output)
     return Path(path)
 
 
@@ -197,13 +232,7 @@ def animate_run(path: Path, metrics: dict, fps: float = DEFAULT_FPS, label: str 
     """Write the animation of an analysed run: ``metrics`` as :func:`analyse` returns them."""
     series = metrics['_series']
     title = f'backbone over time, {label}' if label else ''
-    # The certificate's rest point is the initial law's: after a live change of the law it
-    # would be the wrong one, so it is drawn only for a run without one; and an unstable
-    # loop's equilibrium is no place it rests.
-    certificate = series['certificate']
-    law_changed = any(c.name in PDLaw.PARAMETERS for c in series['changes'])
-    q_rest = certificate.spectrum.equilibrium if certificate.stable and not law_changed \
-        else None
+    rest = run_rest_point(series['preset'], series['certificate'], series['changes'])
     return write_animation(path, series['preset'], series['t'], series['q'], fps,
-                           e=series['e'], changes=series['changes'], q_rest=q_rest,
-                           title=title)
+                           e=series['e'], changes=series['changes'],
+                           q_rest=None if rest is None else rest.q, title=title)

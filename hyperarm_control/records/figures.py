@@ -7,6 +7,7 @@ Every figure labels its axes with units and can carry a caption line with the pr
 key constants (:func:`run_caption`), so that a figure read on its own says what was run.
 """
 
+from dataclasses import dataclass
 from pathlib import Path
 import textwrap
 
@@ -20,6 +21,10 @@ MAX_SURFACE_ROWS = 150
 MAX_SURFACE_COLS = 60
 SETTLING_BAND = 0.02
 """The band of the printed settling time (metrics.settling_time's default)."""
+LAST_STRETCH = 0.1
+"""Of the run's span: e must stay in its band over at least this last part of the run, and
+its swing there must not be its largest, to count as settled. The band is drawn about the
+last sample, so e that grows (or still swings) enters it in the last few samples anyway."""
 SYMLOG_ABOVE = 4.0 * np.pi
 """|q| [rad] past which the state surface goes symlog: two turns of the slope is no shape of
 an arm any more but a blow-up, whose growth a linear axis would flatten into a wall."""
@@ -85,9 +90,10 @@ def state_surface_figure(t: np.ndarray, s: np.ndarray, q: np.ndarray,
     """
     Draw Figure 6: q(t, s) as a surface with a colour bar, and the shapes it runs between.
 
-    The right panel sets q(0, s) and q(T, s) beside q_d(s) (and the closed loop's
-    equilibrium q*(s), when given: where a stable loop settles, which is not q_d where q_d is
-    no equilibrium), where nothing can hide them; on the surface, q_d is drawn
+    The right panel sets q(0, s) and q(T, s) beside q_d(s) (and q*(s), when given: where
+    the run's arm rests, which is not q_d where q_d is no equilibrium; give only
+    :func:`~hyperarm_control.records.rest_point.run_rest_point`'s, None where the loop rests
+    nowhere), where nothing can hide them; on the surface, q_d is drawn
     on the far edge t = T, over the surface. A run that blows up (:func:`diverging`) gets a
     symlog q axis and colour scale, linear below :data:`SYMLOG_LINEAR`.
     """
@@ -127,7 +133,7 @@ def state_surface_figure(t: np.ndarray, s: np.ndarray, q: np.ndarray,
         shapes.plot(s, q_desired, color='crimson', ls='--', lw=1.8, label='q_d(s), desired')
     if q_rest is not None:
         shapes.plot(s, q_rest, color='black', ls=':', lw=1.5,
-                    label="q*(s), the closed loop's equilibrium")
+                    label='q*(s), where the loop rests')
     if symlog:
         shapes.set_yscale('symlog', linthresh=SYMLOG_LINEAR)
     shapes.set_xlabel('s [m]')
@@ -150,24 +156,53 @@ def settling_band(t: np.ndarray, e: np.ndarray, band: float = SETTLING_BAND
     return float(e[-1]), float(band * deviation.max()), settling_time(t, e, band)
 
 
+def unsettled(t: np.ndarray, e: np.ndarray, band: float = SETTLING_BAND) -> str:
+    """
+    Return why e(t) has not settled, or '' where it has.
+
+    The settling time's band is centred on the last sample, so a growing e settles by that
+    rule, in its last samples (e^(3t) at 1 kHz: at 2.99 s of 3 s). It is judged by growth
+    instead: e is not finite, or its swing (max - min) over the last :data:`LAST_STRETCH` of
+    the run is the largest of any such stretch, or e leaves its band within that last
+    stretch (still swinging, or cut short).
+    """
+    t, e = np.asarray(t, dtype=float), np.asarray(e, dtype=float)
+    if not np.all(np.isfinite(e)):
+        return 'e is not finite'
+    if t.size < 2:
+        return 'a single sample'
+    span = float(t[-1] - t[0])
+    stretches = int(round(1.0 / LAST_STRETCH))
+    which = np.minimum((stretches * (t - t[0]) / span).astype(int), stretches - 1)
+    swings = np.array([np.ptp(e[which == k]) if np.any(which == k) else 0.0
+                       for k in range(stretches)])
+    if swings[-1] > 0.0 and swings[-1] >= swings[:-1].max():
+        return f'e grows: its largest swing is in the last {LAST_STRETCH:.0%} of the run'
+    if settling_time(t, e, band) > (1.0 - LAST_STRETCH) * span:
+        return (f'e leaves its {band * 100:g} % band within the last {LAST_STRETCH:.0%} of '
+                'the run')
+    return ''
+
+
 def error_figure(t: np.ndarray, e: np.ndarray, predicted_final: float | None = None,
                  title: str = '', *, band: float = SETTLING_BAND, caption: str = '') -> Figure:
     """
     Draw Figure 7: e(t) with its settling band and time, and the steady value predicted.
 
     The lower panel is a close-up of the band, where the settling is decided and where the
-    measured and the predicted steady e can be told apart. A run whose e leaves the band up
-    to its last sample (one that diverges, or is cut short) has not settled: it gets no band
-    and no marker, and the figure says so, as the settling time's rule would put both at
-    its end.
+    measured and the predicted steady e can be told apart. A run that has not settled
+    (:func:`unsettled`: it grows, still swings, or is cut short) gets no band and no
+    marker, and the figure says why, as the settling time's rule would put both at its end.
+    ``predicted_final`` is the steady e where the run's arm rests (the rest point's e*,
+    :func:`~hyperarm_control.records.rest_point.run_rest_point`), None where it rests nowhere.
     """
     fig = Figure(figsize=(7.5, 5.6))
     whole, close = fig.subplots(2, 1, sharex=True, height_ratios=(2.0, 1.2))
     final, half, settled = settling_band(t, e, band)
-    unsettled = t.size > 1 and settled >= (t[-1] - t[0]) * (1.0 - 1e-12)
+    why = unsettled(t, e, band)
     predicted = predicted_final is not None and np.isfinite(predicted_final)
     for ax in (whole, close):
-        if not unsettled:
+        if not why:
             ax.axhspan(final - half, final + half, color='tab:green', alpha=0.18, lw=0,
                        label=f'{band * 100:g} % band: e_final {final:+.4g} ± {half:.3g} rad m')
         ax.plot(t, e, lw=1.5, color='tab:blue', label='e(t)')
@@ -175,14 +210,13 @@ def error_figure(t: np.ndarray, e: np.ndarray, predicted_final: float | None = N
         if predicted:
             ax.axhline(predicted_final, color='crimson', ls='--', lw=1,
                        label=f'predicted steady e = {predicted_final:+.4g} rad m')
-        if np.isfinite(settled) and not unsettled:
+        if np.isfinite(settled) and not why:
             ax.axvline(t[0] + settled, color='tab:green', ls=':', lw=1.5,
                        label=f'settling time ({band * 100:g} %) {settled:.3g} s')
         ax.grid(True, alpha=0.3)
         ax.set_ylabel('e [rad m]')
-    if unsettled:
-        close.set_title(f'not settled: e leaves its {band * 100:g} % band up to the last '
-                        'sample', fontsize=9)
+    if why:
+        close.set_title(f'not settled: {why}', fontsize=9)
     else:
         span = max(half, 1e-12)
         if predicted and abs(predicted_final - final) <= 10.0 * span:
@@ -195,58 +229,77 @@ def error_figure(t: np.ndarray, e: np.ndarray, predicted_final: float | None = N
     return _lay_out(fig, caption)
 
 
-def _initial_answer(preset, q: np.ndarray, v: np.ndarray) -> tuple[float, str]:
-    """Return the law's moment for the state (q, v) at t = 0, and its terms in (3.3), as text."""
+def _initial_answer(preset, q: np.ndarray, v: np.ndarray, tau_rest: float | None,
+                    tau_end: float) -> tuple[float, str]:
+    """
+    Return the moment applied for the state (q, v) at t = 0, and (3.3)'s terms, as text.
+
+    The terms sum to the law before the actuator limit; the moment applied is the limited
+    one, said where the limit acts. ``tau_rest`` is tau* where the loop rests, else None;
+    ``tau_end`` the run's last moment, which says whether this run got there.
+    """
     law = preset.law
     g = law.gains
     base = -preset.arm.bending_stiffness * law.output.base_slope * (q[0] - law.q_desired[0])
     e0 = float(law.error(q))
     e_dot0 = float(law.output(v))
+    unclipped = float(law.feedback.unclipped(q, v))
     value = float(law(q, v))
     text = (f't = 0: the arm starts away from q_d (e(0) = {e0:+.3g} rad m, q(0, 0) - q_d(0) '
             f'= {q[0] - law.q_desired[0]:+.3g} rad), and (3.3) answers tau_d '
             f'({g.tau_d:+.3g}) - EI w_s(0) (q(0, 0) - q_d(0)) ({base:+.3g}) - k1 e(0) '
             f'({-g.k1 * e0:+.3g})' + (f' - k2 e_t(0) ({-g.k2 * e_dot0:+.3g})' if e_dot0 else '')
-            + f' = {value:.4g} N m: a real step, which decays with e')
+            + f' = {unclipped:.4g} N m')
+    if value != unclipped:
+        text += f', clipped to ±tau_limit = {value:+.4g} N m'
+    if tau_rest is not None and np.isclose(abs(tau_end), g.tau_limit):
+        # The certificate is local: a saturated start can leave q*'s basin.
+        text += (f'; tau* = {tau_rest:+.4g} N m holds q*, but this run ends at the limit '
+                 f'({tau_end:+.4g} N m): it does not come to rest at q*')
+    elif tau_rest is not None:
+        # Not a decay to 0 or with e: the base term follows q(t, 0), and tau ends at the
+        # moment that holds q*.
+        text += f'; tau settles to tau* = {tau_rest:+.4g} N m, the moment that holds q*'
     return value, text
 
 
-def moment_figure(t: np.ndarray, tau: np.ndarray, title: str = '', *, preset=None,
-                  first_state: tuple[np.ndarray, np.ndarray] | None = None,
+def moment_figure(t: np.ndarray, tau: np.ndarray, title: str = '', *, preset,
+                  first_state: tuple[np.ndarray, np.ndarray], tau_rest: float | None,
                   caption: str = '') -> Figure:
     """
     Plot the tip moment tau(t) actually applied, with ±tau_limit and tau_d from ``preset``.
 
-    With the preset, the moment at t = 0 is explained, not cut: the law's answer to the
-    first state (``first_state`` (q, q_t), by default the preset's initial state), term by
-    term of (3.3), and a first sample equal to the safe moment, which the simulator reports
-    with the initial state before the controller's first answer.
+    The moment at t[0] is explained, not cut: the law's answer to the run's first state
+    ``first_state`` (q, q_t), term by term of (3.3) and after the actuator limit, and a first
+    sample equal to the safe moment (limited to ±tau_limit, as the simulator sends it), which
+    the simulator reports with the initial state before the controller's first answer.
+    ``tau_rest`` is tau* where the loop rests (the rest point's,
+    :func:`~hyperarm_control.records.rest_point.run_rest_point`), None where it rests
+    nowhere.
     """
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
     ax.plot(t, tau, lw=1.2, color='tab:blue', label='tau(t), applied')
     notes = []
-    if preset is not None:
-        g = preset.gains
-        for sign in (1.0, -1.0):
-            ax.axhline(sign * g.tau_limit, color='crimson', ls='--', lw=1.0,
-                       label=f'±tau_limit = ±{g.tau_limit:g} N m' if sign > 0 else None)
-        ax.axhline(g.tau_d, color='0.4', ls=':', lw=1.0, label=f'tau_d = {g.tau_d:g} N m')
-        if tau.size:
-            if first_state is None:
-                initial = preset.initial_state()
-                first_state = (initial.q, initial.v)
-            answer, text = _initial_answer(preset, *first_state)
-            ax.plot([0.0], [answer], 'o', ms=6, mfc='none', mec='black',
-                    label=f'the law at t = 0: {answer:.4g} N m')
-            notes.append(text)
-            safe = float(preset.values.get('safe_moment', np.nan))
-            if tau.size > 1 and t[0] <= 0.0 and np.isclose(tau[0], safe) \
-                    and not np.isclose(tau[0], answer):
-                ax.plot([t[0]], [tau[0]], 's', ms=5, color='0.3',
-                        label=f'first sample: safe moment {safe:g} N m')
-                notes.append('the first sample is the safe moment, reported with the initial '
-                             "state before the controller's first answer")
+    g = preset.gains
+    for sign in (1.0, -1.0):
+        ax.axhline(sign * g.tau_limit, color='crimson', ls='--', lw=1.0,
+                   label=f'±tau_limit = ±{g.tau_limit:g} N m' if sign > 0 else None)
+    ax.axhline(g.tau_d, color='0.4', ls=':', lw=1.0, label=f'tau_d = {g.tau_d:g} N m')
+    if tau_rest is not None:
+        ax.axhline(tau_rest, color='black', ls='-.', lw=0.9,
+                   label=f'tau* = {tau_rest:+.4g} N m, holds q*')
+    if tau.size:
+        answer, text = _initial_answer(preset, *first_state, tau_rest, float(tau[-1]))
+        ax.plot([t[0]], [answer], 'o', ms=6, mfc='none', mec='black',
+                label=f'the law at t = {t[0]:.3g} s: {answer:.4g} N m')
+        notes.append(text)
+        safe = float(np.clip(preset.values['safe_moment'], -g.tau_limit, g.tau_limit))
+        if tau.size > 1 and np.isclose(tau[0], safe) and not np.isclose(tau[0], answer):
+            ax.plot([t[0]], [tau[0]], 's', ms=5, color='0.3',
+                    label=f'first sample: safe moment {safe:g} N m')
+            notes.append('the first sample is the safe moment, reported with the initial '
+                         "state before the controller's first answer")
     text = '; '.join(notes + ([caption] if caption else []))
     return _finish(fig, ax, 't [s]', 'tau [N m]', title or 'Tendon moment tau(t)',
                    caption=text)
@@ -257,21 +310,53 @@ def rest_point_floor(alpha: float, e_rest: float) -> float:
     return 0.5 * alpha * e_rest ** 2
 
 
-def lyapunov_figure(t: np.ndarray, v: np.ndarray, rates: dict[str, float],
-                    title: str = '', *, v_rest: np.ndarray | None = None,
+@dataclass(frozen=True)
+class Slope:
+    """A rate drawn on the V figure as V(t1) exp(-2 rate (t - t1)), and what it claims."""
+
+    label: str
+    rate: float
+    """[1/s], of e: V, quadratic in e, decays at twice it."""
+    claim: str
+    """What the line is, printed with it: a bound on V, or not."""
+
+
+def e_rate_slope(label: str, rate: float) -> Slope:
+    """Return the slope of a decay rate of e's own dynamics (certified or fitted)."""
+    return Slope(label, rate, "a decay rate of e's own dynamics, not a bound on V")
+
+
+def remark1_slope(v_rate: float, established: bool) -> Slope:
+    """
+    Return Remark 1's slope V(0) exp(-v_rate t), (3.21), ``v_rate`` its guaranteed rate.
+
+    ``established``: whether proof_check's lyapunov_check finds V positive definite and dV/dt
+    negative definite at the weights, which makes the line a bound on V along the exact
+    e-dynamics (3.18), without gravity; otherwise it bounds nothing.
+    """
+    claim = 'a bound on V along the exact e-dynamics (3.18)' if established else \
+        'not established at these weights: no bound on V'
+    return Slope('Remark 1 (3.21)', 0.5 * v_rate, claim)
+
+
+def lyapunov_figure(t: np.ndarray, v: np.ndarray, slopes: list[Slope], title: str = '', *,
+                    gravity: bool, v_rest: np.ndarray | None = None,
                     e_rest: float | None = None, alpha: float | None = None,
                     abscissa: float | None = None, caption: str = '') -> Figure:
     """
-    Plot V(t) of (3.13) on a log scale, with the slopes V(0) exp(-2 rate t) of ``rates``.
+    Plot V(t) of (3.13) on a log scale, with the ``slopes`` V(t1) exp(-2 rate (t - t1)).
 
     ``v`` is V of e = y - y_d. The loop does not rest at y_d where q_d is no equilibrium: e
     tends to e_rest, and ``v`` to 1/2 alpha e_rest^2, a floor no decay rate goes through.
     ``v_rest``, V of e - e_rest (the same weights), is then the curve that decays: it is
-    drawn, and the slopes start from its V(0); give it for a stable loop only, as an unstable
-    one rests nowhere. A rate is the decay of e's own dynamics (the
-    certificate's, or fitted): not a bound on V, as the bending modes feed e (through
-    gravity, and weakly through the grid) and decay at the full loop's ``abscissa`` only;
-    its slope is drawn through the late peaks of V.
+    drawn, and the slopes start from it. Give it only where the run's arm rests
+    (:func:`~hyperarm_control.records.rest_point.run_rest_point`). The slopes start at t1,
+    the first sample where V > 0 (t[0] for a V that is positive definite). Each says what it
+    claims: e's decay rates bound nothing, as the bending modes feed e (through ``gravity``
+    where it acts, and through the simulated loop's time stepping and zero-order hold: the
+    same grid integrated continuously keeps e on its own rate, as summation by parts is exact
+    on the grid), and e's late decay is the full loop's ``abscissa``, whose slope is drawn
+    through the late peaks of V.
     """
     fig = Figure(figsize=(10.5, 4.8))
     ax = fig.add_subplot()
@@ -291,11 +376,17 @@ def lyapunov_figure(t: np.ndarray, v: np.ndarray, rates: dict[str, float],
                 label='V(t) (3.13)' + (' about the rest point (e - e*)' if v_rest is not None
                                        else ''))
     if positive.any():
-        v0 = main[positive][0]
-        for (label, rate), style in zip(rates.items(), ('--', (0, (5, 2, 1, 2)), '-.')):
-            if np.isfinite(rate):
-                ax.semilogy(t, v0 * np.exp(-2.0 * rate * (t - t[0])), ls=style, lw=1,
-                            label=f'V(0) exp(-2 × {rate:.3g} t), {label}')
+        first = int(np.argmax(positive))
+        t1, v1 = float(t[first]), float(main[first])
+        start = 'V(0)' if t1 == 0.0 else f'V({t1:.3g} s)'
+        for slope, style in zip(slopes, ('--', (0, (5, 2, 1, 2)), '-.')):
+            if np.isfinite(slope.rate):
+                since = 't' if t1 == 0.0 else f'(t - {t1:.3g})'
+                ax.semilogy(t, v1 * np.exp(-2.0 * slope.rate * (t - t1)), ls=style, lw=1,
+                            label=f'{start} exp(-2 × {slope.rate:.3g} {since}), '
+                            f'{slope.label}:\n{slope.claim}')
+        if first:
+            notes.append(f'the slopes start at t = {t1:.3g} s, the first sample where V > 0')
         if abscissa is not None and np.isfinite(abscissa) and abscissa < 0.0:
             late = positive & (t >= t[0] + 0.5 * (t[-1] - t[0]))
             if late.any():
@@ -303,12 +394,14 @@ def lyapunov_figure(t: np.ndarray, v: np.ndarray, rates: dict[str, float],
                 ax.semilogy(t, scale * np.exp(2.0 * abscissa * (t - t[0])), ls=':',
                             color='black', lw=1.2,
                             label=f'slope exp(-2 × {-abscissa:.3g} t): full loop abscissa')
-        # Up past V's largest value: a V that is no Lyapunov function can rise above V(0).
-        ax.set_ylim(bottom=max(main[positive].min(), v0 * 1e-12) / 2.0,
-                    top=3.0 * max(v0, main[positive].max()))
-    notes.append("the rates are decay rates of e's own dynamics, not bounds on V: the bending "
-                 'modes feed e (through gravity, and weakly through the grid) and set its late '
-                 "decay, at the full loop's abscissa")
+        # Up past V's largest value: a V that is no Lyapunov function can rise above V(t1).
+        ax.set_ylim(bottom=max(main[positive].min(), v1 * 1e-12) / 2.0,
+                    top=3.0 * max(v1, main[positive].max()))
+    feeds = 'gravity and the simulated loop' if gravity else 'the simulated loop'
+    notes.append(f"e's own rate is not V's: the bending modes feed e through {feeds} (time "
+                 'stepping and the zero-order hold of the command, not the grid, on which '
+                 "summation by parts is exact) and set e's late decay, at the full loop's "
+                 'abscissa')
     text = '; '.join(notes + ([caption] if caption else []))
     # Beside the axes: inside, it covers the late decay, which is what the figure is about.
     ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))

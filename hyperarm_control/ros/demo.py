@@ -33,6 +33,7 @@ from hyperarm_control.records.analyze import analyze_bag
 from hyperarm_control.records.animation import animate_run
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.run_analysis import AnalysisError, public
+from hyperarm_control.view.process import start_view, stop_view
 from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, GRAVITY_STATUS,
                                     RECORDER_NODE, SIM_LOOP_STATUS, SIM_NODE, status_name,
@@ -51,8 +52,7 @@ TRACKING_DRAINED_S = 0.5
 """After a lockstep run, tracking silent this long means the last sample has arrived [s]."""
 STOP_GRACE_S = 10.0
 DEMO_ANIMATION_FPS = 10.0
-"""Frame rate of the demo's backbone.gif: 101 frames for the 10 s default, about 10 s
-to draw on the 2-core VM."""
+"""Frame rate of the demo's backbone.gif: 101 frames for the 10 s default."""
 CONTROLLER_TOPICS = ('/' + COMMAND, '/' + TRACKING)
 
 
@@ -76,11 +76,11 @@ class Observed:
     gravity_reports: int = 0
 
 
-def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record: bool
-             ) -> Path:
+def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record: bool,
+             view: bool = False) -> Path:
     """Write the node settings the demo adds on top of the preset."""
     sim = {'lockstep': lockstep, 'diagnostics_period': 0.5,
-           'wait_for_subscribers': 2 if record else 1, 'wait_for_all_readers': record,
+           'wait_for_subscribers': int(record) + 1 + int(view), 'wait_for_all_readers': record,
            **extra}
     if lockstep:
         sim['stop_after'] = float(duration)
@@ -191,24 +191,30 @@ the pid of each process by module name (the soak benchmark samples them)."""
 
 def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track: bool = True,
              sim_overrides: dict | None = None, record: bool = False,
-             watch: Watch | None = None) -> Observed:
+             watch: Watch | None = None, view_port: int | None = None) -> Observed:
     """
     Run the loop for ``duration`` seconds (simulated in lockstep) and return what was seen.
 
     With ``track`` False the demo's node listens to /diagnostics only, so the loop runs
     without a third process decoding 1 kHz messages (for the benchmarks). With ``record``
-    the recorder runs too, started first and stopped last, and run_dir becomes its bag.
+    the recorder runs too, started with the controller and stopped last, and run_dir becomes
+    its bag. With ``view_port`` the Foxglove view serves the run on that port
+    (docs/FOXGLOVE.md); the simulator waits for it as a reader of the state.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', '0')
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {}, record)]
+    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {}, record,
+                               view_port is not None)]
     procs: list[subprocess.Popen] = []
     recorder: list[subprocess.Popen] = []
+    viewer: list[subprocess.Popen] = []
     watcher = _Watcher(env, lockstep, track)
     seen = watcher.seen
     try:
+        if view_port is not None:
+            viewer.append(start_view(env, run_dir / 'view.log', port=view_port))
         # The recorder and the controller start together; the simulator once the recorder
         # is seen to follow the controller: DDS discovery here can take up to 3 s, and the
         # simulator starts stepping as soon as its own two readers are there.
@@ -221,17 +227,18 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
         # on every one of its topics); the controller's readers must be there before that.
         if record:
             watcher.spin_until(lambda: watcher.recorder_follows(CONTROLLER_TOPICS),
-                               STARTUP_TIMEOUT_S, procs + recorder,
+                               STARTUP_TIMEOUT_S, procs + recorder + viewer,
                                'the recorder to follow the controller')
         if track:
-            watcher.spin_until(watcher.tracking_matched, STARTUP_TIMEOUT_S, procs + recorder,
+            watcher.spin_until(watcher.tracking_matched, STARTUP_TIMEOUT_S,
+                               procs + recorder + viewer,
                                'the demo to follow the controller')
         procs.insert(0, _start('hyperarm_sim.ros.sim_node', layers, env, run_dir / 'sim.log'))
 
         def answered() -> int:
             return int(seen.sim_diagnostics.get('answered_commands', 0))
         watcher.spin_until(lambda: seen.t or answered() > 0, STARTUP_TIMEOUT_S,
-                           procs + recorder, 'the loop to close')
+                           procs + recorder + viewer, 'the loop to close')
         if lockstep:
             watcher.spin_until(lambda: seen.sim_diagnostics.get('message', '').startswith(
                 'finished'), 100 * duration + 60, procs, 'the lockstep run to finish')
@@ -241,7 +248,7 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                                    'the last tracking messages')
         else:
             start = time.monotonic()
-            pids = {proc.args[2]: proc.pid for proc in procs + recorder}
+            pids = {proc.args[2]: proc.pid for proc in procs + recorder + viewer}
             watched = [0]
 
             def done() -> bool:
@@ -258,6 +265,8 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
     finally:
         _stop(procs)
         _stop(recorder)  # last, so that it has every message the nodes sent
+        for proc in viewer:
+            stop_view(proc)
         watcher.close()
     if record and recorder[0].returncode != 0:
         raise DemoError(f'the recorder exited with code {recorder[0].returncode} (see '
@@ -266,20 +275,21 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
 
 
 def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
-             record: bool = True) -> dict:
+             record: bool = True, animate: bool = True, view_port: int | None = None) -> dict:
     """
     Run the demo loop and return its summary; the tracking series and bag go to run_dir.
 
-    Recorded, the summary is the analysis of the bag (:func:`summarise_bag`); without a
+    Recorded, the summary is the analysis of the bag (:func:`summarise_bag`), and with
+    ``animate`` backbone.gif is drawn from it (the summary's ``animation``); without a
     recorder, what the demo saw live (:func:`summarise`), with a note on stderr of what that
     cannot give.
     """
-    seen = run_loop(params, duration, lockstep, run_dir, record=record)
+    seen = run_loop(params, duration, lockstep, run_dir, record=record, view_port=view_port)
     np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
                         tau=np.asarray(seen.tau))
     if not record:
         print(f'hyperarm demo: {LIVE_ONLY}', file=sys.stderr)
-        return summarise(seen, lockstep)
+        return {**summarise(seen, lockstep), 'animation': None}
     try:
         metrics, warning = analyze_bag(run_dir)
     except (AnalysisError, BagReadError) as err:
@@ -289,7 +299,8 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
     summary = summarise_bag(public(metrics), seen, lockstep)
     summary['bag'] = str(run_dir)
     # The bag's analysis is at hand: the animation costs no second read of the bag.
-    animate_run(run_dir / 'backbone.gif', metrics, DEMO_ANIMATION_FPS, run_dir.name)
+    summary['animation'] = str(animate_run(run_dir / 'backbone.gif', metrics,
+                                           DEMO_ANIMATION_FPS, run_dir.name)) if animate else None
     return summary
 
 

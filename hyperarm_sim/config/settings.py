@@ -148,6 +148,6 @@ class NodeSettings(Settings):
     diagnostics_period: float = param(1.0, 'period of /diagnostics [s]', low=1e-2, high=60.0,
                                       sections=(SIM_NODE, CONTROLLER_NODE))
     tracking_every: int = param(10, 'publish /hyperarm/tracking for every n-th state (1: all; '
-                                '10: 100 Hz at 1 kHz)', sections=(CONTROLLER_NODE,))
+                                '10: 100 Hz at 1 kHz)', sections=(CONTROLLER_NODE,), at_least=1)
     enforce_gain_conditions: bool = param(True, 'reject live gain changes that break the gain '
                                           'conditions', live=True, sections=(CONTROLLER_NODE,))

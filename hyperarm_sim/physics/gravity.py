@@ -10,8 +10,8 @@ evaluates the load inside its compiled loop. A new model registers a builder in
 uncached kernel costs seconds of compilation in every process).
 
 The stepper evaluates the sine load as ``FAST_SINE``: the same h with the vectorised sine of
-:mod:`hyperarm_sim.physics.fast_sine`, within its ERROR_ULP ulp of libm's. Everything else
-(``GravityModel.load``, the Jacobians, the equilibria) uses libm's ``SINE``.
+:mod:`hyperarm_sim.physics.fast_sine`, within its ERROR_ULP ulp of the true sine. Everything
+else (``GravityModel.load``, the Jacobians, the equilibria) uses libm's ``SINE``.
 """
 
 from dataclasses import dataclass

@@ -25,8 +25,8 @@ def free_acceleration(q, laplacian, elastic, inv_inertia, gravity_kind, profile,
     (EI L q + c q - h(q)) / I_rho into ``out``: everything but damping and the tendon.
 
     h is the form ``gravity_kind`` names: the model's own, or gravity.FAST_SINE when the
-    stepper calls this (numba caches this kernel with gravity_load compiled in, keyed to this
-    file alone, so a new form there needs this file's cache rebuilt).
+    stepper calls this (compiled in; :mod:`hyperarm_sim.physics` caches every kernel by a
+    hash of all its sources).
     """
     gravity_load(gravity_kind, q, profile, h)
     last = q.shape[0] - 1

@@ -14,7 +14,7 @@ The moment is held for one control period ("tick") of ``steps_per_tick`` steps, 
 digital controller's zero-order hold would, and the law is evaluated in the compiled loop.
 
 A sine load is stepped with the vectorised sine of :mod:`hyperarm_sim.physics.fast_sine`
-(within its ERROR_ULP ulp of libm's); ``exact_load=True`` steps libm's, the reference.
+(within its ERROR_ULP ulp of the true sine); ``exact_load=True`` steps libm's, the reference.
 """
 
 from dataclasses import dataclass, field
@@ -190,6 +190,13 @@ def _run(q, v, acc, h, ticks, steps_per_tick, dt, laplacian, elastic, inv_inerti
     return ticks, rec, False, tau
 
 
+def _check_nodes(name: str, shape: tuple[int, ...], nodes: int) -> None:
+    """Raise ValueError unless ``shape`` is (nodes,): one value per node of the model."""
+    if shape != (nodes,):
+        raise ValueError(f'{name} must have shape ({nodes},), one value per node of the model,'
+                         f' not {shape}')
+
+
 def _cache_aligned(count: int, nodes: int) -> list[np.ndarray]:
     """Return ``count`` zeroed arrays of ``nodes`` floats, each starting a 64-byte line."""
     stride = -(-nodes // 8) * 8
@@ -231,6 +238,11 @@ class VerletStepper:
                ) -> tuple[int, int, bool, float]:
         """Run the kernel on work copies of ``state`` and the gains; copy the state back."""
         model = self.model
+        # The work copies would broadcast a length-1 array to every node, and a state of the
+        # wrong size would run every tick before failing at the copy back.
+        for name, array in (('state.q', state.q), ('state.v', state.v),
+                            ('feedback.gain_q', gain_q), ('feedback.gain_v', gain_v)):
+            _check_nodes(name, np.shape(array), model.nodes)
         laplacian, elastic, inv_inertia, kind, profile = model.kernel_args()
         if not self.exact_load:
             kind = stepping_kind(kind)
@@ -270,6 +282,9 @@ class VerletStepper:
             needed = record.count + -(-ticks // record.every)
             if needed > record.capacity:
                 raise ValueError('trajectory buffer too small for this advance')
+            # The kernel writes a value for every node into a row, without bounds checks.
+            for name, array in (('record.q', record.q), ('record.v', record.v)):
+                _check_nodes(f'a row of {name}', np.shape(array)[1:], model.nodes)
             rec_q, rec_v, rec_tau = record.q, record.v, record.tau
             every, start = record.every, record.count
         done, rec_end, diverged, tau = self._steps(

@@ -1,0 +1,46 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Start and stop the view node as a process of its own, as ``hyperarm demo --view`` does.
+
+A process, not a node in the caller's: the view then has its own interpreter for its 1 kHz
+relay, and its own rclpy context. It reads the state, so a simulator that waits for
+``wait_for_subscribers`` readers of it counts the view too (docs/FOXGLOVE.md).
+"""
+
+from pathlib import Path
+import signal
+import subprocess
+import sys
+
+from hyperarm_control.view import DEFAULT_HOST, DEFAULT_PORT
+
+VIEW_MODULE = 'hyperarm_control.ros.view_node'
+STOP_GRACE_S = 10.0
+
+
+def ros_arguments(namespace: str = '/', host: str = DEFAULT_HOST,
+                  port: int = DEFAULT_PORT) -> list[str]:
+    """Return the ROS arguments that run the view in ``namespace``, serving ``host:port``."""
+    return ['--ros-args', '-r', f'__ns:={namespace}', '-p', f'host:={host}',
+            '-p', f'port:={port}']
+
+
+def start_view(env: dict, log: Path, namespace: str = '/', host: str = DEFAULT_HOST,
+               port: int = DEFAULT_PORT) -> subprocess.Popen:
+    """Start the view node with ``env`` (its ROS_DOMAIN_ID), its output going to ``log``."""
+    args = [sys.executable, '-m', VIEW_MODULE, *ros_arguments(namespace, host, port)]
+    with Path(log).open('w') as out:
+        return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+
+
+def stop_view(proc: subprocess.Popen, grace: float = STOP_GRACE_S) -> int:
+    """Stop a view started by :func:`start_view`: SIGINT, then SIGKILL after ``grace`` s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

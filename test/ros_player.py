@@ -1,0 +1,72 @@
+# Copyright 2026 hyperarm maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+``hyperarm play`` in a process of its own, started paused and resumed once its readers follow.
+
+A DDS writer sees a new reader a little before that reader takes its samples, and a volatile
+sample sent in between is lost: so the player starts with ``--start-paused``, the test waits
+until every reader it needs is subscribed, gives discovery a second to finish, and resumes
+it over ``~/pause``. The player then ends by itself at the end of the bag.
+"""
+
+from contextlib import contextmanager
+from pathlib import Path
+import re
+import subprocess
+import sys
+import tempfile
+from typing import Callable, Iterator
+
+from ros_harness import Probe, ros_env, stop
+from std_srvs.srv import SetBool
+
+PLAYER = 'hyperarm_player'
+PLAY = [sys.executable, '-m', 'hyperarm_control.ros.play_command']
+"""``hyperarm play``, before the CLI names it: the same parser and the same run."""
+
+
+@contextmanager
+def player_process(domain: int, bag: Path, *args: str) -> Iterator[subprocess.Popen]:
+    """Run ``hyperarm play BAG --start-paused ARGS``; its output is in ``proc.stdout``."""
+    log = tempfile.TemporaryFile('w+')
+    proc = subprocess.Popen(PLAY + [str(bag), '--start-paused', *args], env=ros_env(domain),
+                            stdout=log, stderr=subprocess.STDOUT, text=True)
+    proc.stdout = log
+    try:
+        yield proc
+    except BaseException:
+        stop(proc)
+        log.seek(0)
+        print(f'--- hyperarm play output ---\n{log.read()[-4000:]}')
+        raise
+    finally:
+        stop(proc)
+        log.close()
+
+
+def follows(p: Probe, node: str, topic: str) -> bool:
+    """Whether ``node`` has subscribed to ``topic``."""
+    return any(i.node_name == node for i in p.node.get_subscriptions_info_by_topic(topic))
+
+
+def resume(p: Probe, proc: subprocess.Popen, ready: Callable[[], bool]) -> str:
+    """Resume a paused player once ``ready()``; return the service's answer."""
+    p.spin_until(lambda: ready() or proc.poll() is not None, 120, 'the readers to follow')
+    assert proc.poll() is None, 'the player ended while paused'
+    p.spin_for(1.0)  # the readers' discovery of the player, which the graph does not show
+    client = p.node.create_client(SetBool, f'/{PLAYER}/pause')
+    assert client.wait_for_service(timeout_sec=60)
+    future = client.call_async(SetBool.Request(data=False))
+    p.spin_until(future.done, 60, 'the pause service')
+    assert future.result().success
+    return future.result().message
+
+
+def replayed(proc: subprocess.Popen, timeout: float = 300) -> int:
+    """Wait for the player to finish the bag (exit 0); return how many messages it sent."""
+    assert proc.wait(timeout) == 0
+    proc.stdout.seek(0)
+    text = proc.stdout.read()
+    found = re.search(r'replayed (\d+) messages', text)
+    assert found, text[-2000:]
+    return int(found.group(1))
