@@ -218,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
                       'the network read the topics and set the gains')
     view.add_argument('--port', type=int, default=VIEW_PORT, metavar='N',
                       help=f'WebSocket port (default: {VIEW_PORT}; 0: any free one)')
+    view.add_argument('--allow-set', action='store_true',
+                      help='let Foxglove clients set the live gains (off: any web page on this '
+                      'machine can open a WebSocket to the server)')
     view.add_argument('--layout-out', type=Path, metavar='FILE',
                       help="write the Foxglove layout with --namespace's topic names to FILE "
                       'and exit')
@@ -502,6 +505,9 @@ def _check_limits(args) -> None:
 
 def _view(args) -> int:
     namespace = '/' + args.namespace.strip('/')
+    if not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)*/?', namespace):
+        raise ParameterError('--namespace', 'must be a ROS namespace: /-separated names of '
+                             'letters, digits and _, none starting with a digit', args.namespace)
     from hyperarm_control.view import channels
     if args.layout_out is not None:
         layout = channels.namespaced_layout(channels.load_layout(), namespace)
@@ -509,7 +515,7 @@ def _view(args) -> int:
         print(f'wrote {args.layout_out} (topics in {namespace})')
         return 0
     from hyperarm_control.ros.view_node import run_view
-    return run_view(namespace, args.host, args.port)
+    return run_view(namespace, args.host, args.port, args.allow_set)
 
 
 STUDIES = {'nyquist': nyquist_command, 'sweep': sweep_command, 'tune': robust_command}

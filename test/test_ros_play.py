@@ -64,6 +64,19 @@ def not_ours(message) -> bool:
         deserialize_message(data, ParameterEvent).node not in OWN_NODES
 
 
+def best_effort_topics(bag: Path) -> set[str]:
+    """Return the topics whose recorded writers were best effort."""
+    with next(bag.glob('*.mcap')).open('rb') as stream:
+        return {c.topic for c in make_reader(stream).get_summary().channels.values()
+                if 'reliability: best_effort' in c.metadata['offered_qos_profiles']}
+
+
+def is_subsequence(part: list, whole: list) -> bool:
+    """Whether ``part`` is ``whole`` with some items left out, in order."""
+    rest = iter(whole)
+    return all(any(item == other for other in rest) for item in part)
+
+
 def written_by(p, node: str, topic: str) -> list:
     """Return the graph's publishers of ``topic`` that belong to ``node``."""
     return [i for i in p.node.get_publishers_info_by_topic(topic) if i.node_name == node]
@@ -94,7 +107,14 @@ def test_a_replay_recorded_again_is_the_same_bag(demo_bag, tmp_path):
     again_types, copy = bag_messages(again)
     assert again_types == types
     copy = sorted(filter(not_ours, copy))  # in the order the player sent them
-    assert [m[2:] for m in copy] == [m[2:] for m in original]  # topics, bytes and order
+    best_effort = best_effort_topics(demo_bag)
+    assert best_effort == {'/hyperarm/tendon_moment_cmd'}  # the lockstep demo's
+    exact = [m[2:] for m in copy if m[2] not in best_effort]
+    assert exact == [m[2:] for m in original if m[2] not in best_effort]  # bytes and order
+    for topic in best_effort:  # a best-effort sample may be lost on the way, never changed
+        sent_there = [m[3] for m in original if m[2] == topic]
+        got = [m[3] for m in copy if m[2] == topic]
+        assert got and is_subsequence(got, sent_there), topic
     assert sum(m[2] == '/hyperarm/state' for m in copy) == 1001
     with next(again.glob('*.mcap')).open('rb') as stream:
         qos = {c.topic: c.metadata['offered_qos_profiles'] for c in
@@ -117,10 +137,13 @@ def test_a_bag_without_a_clock_gets_one_from_log_time_and_loop_plays_it_again(tm
         chatter = p.record(String, '/chatter', 100)
         clock = p.record(Clock, '/clock', 100)
         resume(p, player, lambda: p.node.count_publishers('/chatter') > 0)
-        p.spin_until(lambda: len(chatter) >= 7, 60, 'a second pass')
+        # a message sent before the player's writer matched this reader is not delivered
+        p.spin_until(lambda: len(chatter) >= 12, 60, 'a second pass')
         stop(player)
         assert player.returncode == 0
-    assert [m.data for m in chatter[:7]] == ['m0', 'm1', 'm2', 'm3', 'm4', 'm0', 'm1']
+    data = [m.data for m in chatter]
+    first = data.index('m0')
+    assert data[first:first + 7] == ['m0', 'm1', 'm2', 'm3', 'm4', 'm0', 'm1']
     times = [m.clock.sec * 10**9 + m.clock.nanosec for m in clock]
     assert times and all(start <= t <= start + 200_000_000 for t in times)
     assert any(b < a for a, b in zip(times, times[1:]))  # back to the start for each pass

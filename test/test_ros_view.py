@@ -21,8 +21,9 @@ import time
 from hyperarm_control.view import channels
 from hyperarm_control.view.process import start_view, stop_view
 from hyperarm_sim.interface import (BACKBONE, BASE_FRAME, CONTROLLER_NODE, DIAGNOSTICS,
-                                    GAIN_STATUS, JOINT_NAME_FORMAT, STATE, status_name,
-                                    TENDON_MOMENT, TRACKING, TRACKING_FIELDS, VIEW_NODE)
+                                    GAIN_STATUS, JOINT_NAME_FORMAT, SIM_NODE, STATE,
+                                    status_name, TENDON_MOMENT, TRACKING, TRACKING_FIELDS,
+                                    VIEW_NODE)
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 import pytest
@@ -123,7 +124,7 @@ def view_port(log, proc: subprocess.Popen) -> int:
 def arm(tmp_path_factory):
     domain = new_domain()
     log = tmp_path_factory.mktemp('view') / 'view.log'
-    view = start_view(ros_env(domain), log, port=0)
+    view = start_view(ros_env(domain), log, port=0, allow_set=True)
     try:
         with node_process(domain, CONTROLLER, PRESET, diagnostics_period=0.2), \
                 node_process(domain, SIM, PRESET, diagnostics_period=0.2), probe(domain) as p, \
@@ -135,6 +136,11 @@ def arm(tmp_path_factory):
             client = FoxgloveClient(ws)
             topics = {'/' + t for t in (STATE, TENDON_MOMENT, TRACKING, BACKBONE, DIAGNOSTICS)}
             client.until(lambda: topics <= set(client.channels), 30, 'the advertisements')
+            # the advertisements need no node: wait until both answer parameter requests
+            services = {f'/{node}/get_parameters' for node in (CONTROLLER_NODE, SIM_NODE)}
+            p.spin_until(lambda: services <= {name for name, _ in
+                                              p.node.get_service_names_and_types()}, 60,
+                         "both nodes' parameter services")
             subscriptions = {topic: number for number, topic in enumerate(sorted(topics))}
             client.send('subscribe', subscriptions=[
                 {'id': number, 'channelId': client.channels[topic]['id']}

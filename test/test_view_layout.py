@@ -191,3 +191,18 @@ def test_a_float_goes_to_foxglove_as_a_float():
                                             ('192.0.2.7', False), ('arm.example', False)])
 def test_only_loopback_keeps_the_server_to_this_machine(host, loopback):
     assert channels.is_loopback(host) is loopback
+
+
+def test_sets_are_off_unless_allowed_and_the_gain_checks_are_never_set():
+    """Any web page on the machine can reach 127.0.0.1: the view sets nothing by default."""
+    assert 'read-only' in channels.set_refusal('/hyperarm_controller.k1', 'k1', False)
+    assert channels.set_refusal('/hyperarm_controller.k1', 'k1', True) is None
+    for allowed in (False, True):
+        assert 'never set' in channels.set_refusal(
+            '/hyperarm_controller.enforce_gain_conditions', 'enforce_gain_conditions', allowed)
+
+
+def test_a_namespace_that_is_no_ros_namespace_is_one_line_and_exit_2(capsys):
+    assert cli.main(['view', '--namespace', 'arm-1']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--namespace' in err[0] and 'arm-1' in err[0]

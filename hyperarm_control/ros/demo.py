@@ -179,7 +179,8 @@ class _Watcher:
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self) -> None:
-        self.executor.shutdown()
+        # Bounded: an interrupt that lands inside a callback must not hold the demo's exit.
+        self.executor.shutdown(timeout_sec=5.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

@@ -24,6 +24,7 @@ import os
 import sys
 
 from hyperarm_sim.config.params import FIELDS, YAML_ERRORS
+from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue
 import rclpy
@@ -200,14 +201,17 @@ def _run(session: _Session, args) -> list[str]:
         values = session.answer(session.client.get_parameters([args.name]), 'get').values
         if not values:
             session.descriptor(args.name)  # names the missing parameter
+            raise ParamCommandError(f'{session.name} gave no value of {args.name}')
         return [shown(values[0])]
     # The value's type, not the descriptor's: rclpy writes a refused set's type into the
     # descriptor of a dynamically typed parameter (describe then says string beside 25.0).
     types = session.answer(session.client.get_parameter_types([args.name]), 'types').types
     if not types:
         session.descriptor(args.name)  # names the missing parameter
+        raise ParamCommandError(f'{session.name} gave no type of {args.name}')
     declared = types[0]
-    field = FIELDS.get(args.name)
+    field = FIELDS.get(args.name) if session.name.rpartition('/')[2] in (
+        CONTROLLER_NODE, SIM_NODE) else None  # another node's parameter keeps its own type
     if field is not None and field.kind is float:
         declared = ParameterType.PARAMETER_DOUBLE  # made an integer by `ros2 param set k1 25`
     value = typed_value(args.value, declared)

@@ -102,7 +102,8 @@ class PlayerNode(Node):
         """Return this install's type hash of ``topic``, from this node's own publisher."""
         for info in self.get_publishers_info_by_topic(topic):
             if (info.node_name, info.node_namespace) == (self.get_name(), self.get_namespace()):
-                return str(info.topic_type_hash)
+                digest = str(info.topic_type_hash)
+                return None if digest == 'INVALID' else digest  # an rmw without type hashes
         return None
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response
@@ -129,7 +130,8 @@ class PlayerNode(Node):
                     finished = self.schedule.finished
                 if due is not None:
                     data = due.data if due.data is not None else Clock(clock=stamp_of(due.bag_ns))
-                    publish_waiting(self._writers[due.topic], data, self.context)
+                    publish_waiting(self._writers[due.topic], data, self.context,
+                                    lambda: self._stopping)
                     self.sent += due.data is not None
                 elif finished:
                     self._finish()
@@ -139,7 +141,7 @@ class PlayerNode(Node):
         except Exception as err:  # noqa: B902 - logged, and the process exits 1
             if self.context.ok() and not self._stopping:
                 self.failure = err
-                self.get_logger().fatal(f'replay failed: {err!r}')
+                self.get_logger().fatal(f'replay failed: {err}')
                 self.context.try_shutdown()
 
     def _finish(self) -> None:

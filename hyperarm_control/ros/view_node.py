@@ -47,6 +47,9 @@ class ViewNode(Node):
                              'binds; anything but loopback lets the network read every topic '
                              'and set the gains')
         port = self._declare('port', DEFAULT_PORT, 'WebSocket port; 0: any free one')
+        self.allow_set = self._declare('allow_set', False, 'let Foxglove clients set the live '
+                                       'parameters (any web page on this machine can reach '
+                                       'the server)')
         if not isinstance(port, int) or not 0 <= port <= 65535:
             raise ParameterError('port', 'must be an integer in [0, 65535]', port)
         self.exposed = channels.ParameterMap(self.get_namespace())
@@ -110,6 +113,10 @@ class ViewNode(Node):
                 path, name, value = self.exposed.request(param)
             except ParameterError as err:
                 refused[param.name] = (param.get_value(), str(err))
+                continue
+            reason = channels.set_refusal(param.name, name, self.allow_set is True)
+            if reason is not None:
+                refused[param.name] = (value, reason)
                 continue
             by_node.setdefault(path, []).append((param.name, Parameter(name, value=value)))
         for path, items in by_node.items():
@@ -183,9 +190,9 @@ class _Listener(ServerListener):
             return []
 
 
-def run_view(namespace: str, host: str, port: int) -> int:
+def run_view(namespace: str, host: str, port: int, allow_set: bool = False) -> int:
     """Run the view in this process until SIGINT or SIGTERM (``hyperarm view``)."""
-    return run_node(ViewNode, ros_arguments(namespace, host, port))
+    return run_node(ViewNode, ros_arguments(namespace, host, port, allow_set))
 
 
 def main(args=None) -> None:

@@ -85,6 +85,25 @@ PARAMETER_NODES = (CONTROLLER_NODE, SIM_NODE)
 KIND_WORDS = {float: 'a number', int: 'an integer', bool: 'true or false', str: 'a string'}
 
 
+NEVER_SET = ('enforce_gain_conditions',)
+"""Live parameters the view shows but never sets: a page could switch off the gain checks."""
+
+
+def set_refusal(name: str, parameter: str, allow_set: bool) -> str | None:
+    """
+    Say why the view refuses to set ``parameter`` (exposed as ``name``), or None.
+
+    Browsers let any web page open a WebSocket to 127.0.0.1, and the server checks neither
+    the page's origin nor who it is: sets are off unless the view was started to allow them.
+    """
+    if parameter in NEVER_SET:
+        return f'{name} is shown, never set, by the view: it guards the gain conditions'
+    if not allow_set:
+        return ('the view is read-only: start it with --allow-set (allow_set:=true) to set '
+                'parameters from Foxglove (docs/FOXGLOVE.md says who can reach it)')
+    return None
+
+
 def live_parameters(node: str) -> list[str]:
     """Name the parameters ``node`` declares that can be set while it runs."""
     return [f.name for f in SCHEMA if f.live and (f.section == SHARED or node in f.sections)]

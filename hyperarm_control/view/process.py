@@ -19,17 +19,18 @@ VIEW_MODULE = 'hyperarm_control.ros.view_node'
 STOP_GRACE_S = 10.0
 
 
-def ros_arguments(namespace: str = '/', host: str = DEFAULT_HOST,
-                  port: int = DEFAULT_PORT) -> list[str]:
+def ros_arguments(namespace: str = '/', host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+                  allow_set: bool = False) -> list[str]:
     """Return the ROS arguments that run the view in ``namespace``, serving ``host:port``."""
     return ['--ros-args', '-r', f'__ns:={namespace}', '-p', f'host:={host}',
-            '-p', f'port:={port}']
+            '-p', f'port:={port}', '-p', f'allow_set:={str(allow_set).lower()}']
 
 
 def start_view(env: dict, log: Path, namespace: str = '/', host: str = DEFAULT_HOST,
-               port: int = DEFAULT_PORT) -> subprocess.Popen:
+               port: int = DEFAULT_PORT, allow_set: bool = False) -> subprocess.Popen:
     """Start the view node with ``env`` (its ROS_DOMAIN_ID), its output going to ``log``."""
-    args = [sys.executable, '-m', VIEW_MODULE, *ros_arguments(namespace, host, port)]
+    args = [sys.executable, '-m', VIEW_MODULE,
+            *ros_arguments(namespace, host, port, allow_set)]
     with Path(log).open('w') as out:
         return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
 

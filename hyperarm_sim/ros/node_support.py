@@ -165,13 +165,15 @@ def run_node(node_factory: Callable[[], Node], args=None) -> int:
     return 1 if loop is not None and loop.failure is not None else 0
 
 
-def publish_waiting(publisher, message, context) -> int:
+def publish_waiting(publisher, message, context,
+                    give_up: Callable[[], bool] = lambda: False) -> int:
     """
     Publish ``message``, again while a full reliable history refuses it; return the refusals.
 
     A KEEP_ALL reliable writer waits for its slowest reliable reader: with Fast DDS a publish
     on a full history fails after 100 ms (interface.LOCKSTEP_QOS), and the same message goes
-    again, so nothing is lost. A shutdown ends the wait.
+    again, so nothing is lost. A shutdown, or ``give_up()`` (a node that is stopping), ends
+    the wait.
     """
     refused = 0
     while True:
@@ -179,7 +181,7 @@ def publish_waiting(publisher, message, context) -> int:
             publisher.publish(message)
             return refused
         except RuntimeError:  # rclpy's RCLError: "Failed to publish"
-            if not context.ok():
+            if not context.ok() or give_up():
                 raise
             refused += 1
 
