@@ -119,6 +119,7 @@ def test_divergence_guard_stops_before_non_finite_values_and_reset_restarts():
         diags = p.record(DiagnosticArray, '/diagnostics')
         p.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for m in diags
                                  for s in m.status), 60, 'the divergence guard')
+        p.spin_for(1.0)  # states sent before the error status may still be on their way
         count = len(states)
         p.spin_for(0.5)
         assert len(states) == count  # stepping and publishing stopped
