@@ -3,13 +3,10 @@
 """
 The view node ``hyperarm_view``: a Foxglove WebSocket server on one arm's topics and gains.
 
-Wiring only; what it serves is :mod:`hyperarm_control.view.channels`. Each channel carries
-the CDR bytes as received (``raw=True``, on the node's loop thread, as the recorder takes
-them), stamped with their receive time, the log time a bag holds, while a client subscribes.
-The controller's and the simulator's live parameters are served through the parameters
-capability: a get or a set from Foxglove calls the node's own parameter services (rclpy's
-AsyncParameterClient), so the node's checks decide; a refused set comes back as an error
-status with the node's reason, the value unchanged. /parameter_events keeps clients current.
+Wiring only; what it serves is :mod:`hyperarm_control.view.channels`. Channels carry the
+CDR bytes as received on the loop thread, stamped with their receive time (a bag's log
+time). Live parameters go through the nodes' own parameter services (AsyncParameterClient),
+so their checks decide; a refusal comes back as an error status with the node's reason.
 """
 
 import sys
@@ -43,9 +40,8 @@ class ViewNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        host = self._declare('host', DEFAULT_HOST, 'address the WebSocket server '
-                             'binds; anything but loopback lets the network read every topic '
-                             'and set the gains')
+        host = self._declare('host', DEFAULT_HOST, 'address the WebSocket server binds; '
+                             'anything but loopback lets the network read every topic')
         port = self._declare('port', DEFAULT_PORT, 'WebSocket port; 0: any free one')
         self.allow_set = self._declare('allow_set', False, 'let Foxglove clients set the live '
                                        'parameters (any web page on this machine can reach '
