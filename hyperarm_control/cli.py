@@ -348,6 +348,10 @@ def _simulate(args, spec: str) -> int:
 
 
 def _interrupt(signum, frame) -> None:
+    # Only the first stops the run: a second Ctrl-C must not cut short the stopping of the
+    # processes the demo started (that is bounded, STOP_GRACE_S, then a kill).
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
@@ -356,7 +360,10 @@ def _demo(args) -> int:
     from hyperarm_control.ros.demo import DemoError, run_demo
     from hyperarm_control.law.presets import Preset
     preset = Preset.load(args.preset)
-    signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the nodes too, as Ctrl-C does
+    # Both are the demo's own: a shell starts a background job (`hyperarm demo &`, nohup)
+    # with SIGINT ignored, and Python keeps that, so `kill -INT` would leave the nodes running.
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _interrupt)
     if args.view is not None:
         if not 0 < args.view < 65536:
             raise ParameterError('--view', 'must be a port, 1 to 65535', args.view)

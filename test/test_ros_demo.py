@@ -131,11 +131,21 @@ def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
     assert commands.stamp_ns[0] - states.stamp_ns[0] < 0.2e9
 
 
+def ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_the_demo_stops_every_process(tmp_path, signum):
+    """
+    SIGINT (Ctrl-C, `kill -INT`) or SIGTERM stops the demo and every process it started.
+
+    The demo starts as a shell's background job does (`hyperarm demo &` in a script, nohup):
+    with SIGINT ignored, which Python keeps unless the program installs its own handler.
+    """
     proc = subprocess.Popen([EXE, 'demo', '--duration', '120', '--out', str(tmp_path)],
                             env=ros_env(new_domain()), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=ignore_sigint)
     try:
         deadline = time.monotonic() + 120
         while len(children_of(tmp_path)) < 4:  # the demo, the recorder and both nodes are up

@@ -242,16 +242,22 @@ def sim_loop_values(diags: list) -> dict[str, str]:
     return next(v for m in reversed(diags) if (v := diagnostic_values(m, 'hyperarm_sim: loop')))
 
 
+def lockstep_retries(diags: list) -> int:
+    """Return the simulator's newest count of lockstep retries, 0 before its first status."""
+    return next((int(v.get('lockstep_retries', 0)) for m in reversed(diags)
+                 if (v := diagnostic_values(m, 'hyperarm_sim: loop'))), 0)
+
+
 def test_a_state_sent_again_is_recorded_once_and_the_repeats_are_counted(tmp_path):
     """
-    The controller stopped (SIGSTOP) for 0.6 s: the simulator re-sends the awaited state.
+    The controller stopped (SIGSTOP) for 3 retries: the simulator re-sends the awaited state.
 
     Every command_timeout (0.1 s) it sends the same state, /clock and moment again, byte for
     byte, over DDS. The bag keeps one copy and counts the others, where each reader sees it.
     """
     domain = new_domain()
     bag = tmp_path / 'resent'
-    duration = 2.0
+    duration = 3.0
     with node_process(domain, RECORDER, STABLE, output=str(bag)) as recorder, \
             probe(domain) as p:
         p.spin_until(lambda: RECORDER_NODE in p.node.get_node_names(), 120, 'recorder')
@@ -267,9 +273,11 @@ def test_a_state_sent_again_is_recorded_once_and_the_repeats_are_counted(tmp_pat
                 p.spin_until(lambda: states and (states[-1].header.stamp.sec, states[-1].header
                                                  .stamp.nanosec) >= (0, 300_000_000), 120,
                              't = 0.3 s')
+                # The probe may read the state well behind the simulator on a busy machine, so
+                # the pause lasts until the simulator reports its third retry, not a fixed time.
                 controller.send_signal(signal.SIGSTOP)
                 try:
-                    p.spin_for(0.6)
+                    p.spin_until(lambda: lockstep_retries(diags) >= 3, 120, 'three retries')
                 finally:
                     controller.send_signal(signal.SIGCONT)
                 p.spin_until(lambda: any(s.message.startswith('finished') for m in diags
