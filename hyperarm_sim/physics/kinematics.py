@@ -4,7 +4,6 @@
 
 from hyperarm_sim.physics.model import ArmModel
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 
 
 def bending_moment(model: ArmModel, q: np.ndarray, tau: float) -> np.ndarray:
@@ -30,6 +29,16 @@ def backbone(model: ArmModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     sine gravity model restores.
     """
     s = model.grid.s
-    x = cumulative_trapezoid(np.sin(q), s, initial=0.0)
-    z = -cumulative_trapezoid(np.cos(q), s, initial=0.0)
-    return x, z
+    return _cumulative_trapezoid(np.sin(q), s), -_cumulative_trapezoid(np.cos(q), s)
+
+
+def _cumulative_trapezoid(y: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """
+    Return the trapezoid integral of y from s[0] to each s, 0 at s[0].
+
+    scipy.integrate.cumulative_trapezoid(y, s, initial=0) to rounding; importing
+    scipy.integrate (and scipy.special with it) would cost every simulator process 0.3 s.
+    """
+    out = np.zeros_like(y)
+    np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(s), out=out[1:])
+    return out
