@@ -6,8 +6,10 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
 # Workers of pytest-xdist; each takes its own range of DDS domains (test/ros_harness.py).
-# Whole files go to one worker, so that a module's fixture (a recorded run) runs once.
-PYTEST_WORKERS ?= 2
+# Whole files go to one worker, so that a module's fixture (a recorded run) runs once, in
+# the order test/conftest.py gives them (the longest first, so that none is left for last).
+# Three on two cores: the integration tests spend much of their time waiting on DDS.
+PYTEST_WORKERS ?= 3
 
 .PHONY: demo test bench venv clean
 
@@ -27,7 +29,8 @@ demo: $(STAMP)
 
 # pytest exits 5 when it collects nothing: a suite that ran no test is not green.
 test: $(STAMP)
-	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile --no-loadscope-reorder \
+	  $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
 

@@ -6,6 +6,26 @@ from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
 import pytest
 
+LONGEST_FILES = ('test_ros_record.py', 'test_ros_demo.py', 'test_ros_faults.py',
+                 'test_ros_play.py', 'test_ros_graph.py', 'test_ros_record_faults.py')
+"""The test files that take about a minute each on the project's 2-core machine."""
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """
+    Run the longest files first, then the other integration tests, then the rest.
+
+    pytest-xdist (``--dist loadfile --no-loadscope-reorder``) hands out whole files in this
+    order; left to its default, by number of tests, the files of a few long tests came last,
+    and one worker ran the last of them alone.
+    """
+    def rank(item) -> tuple[int, int]:
+        name = item.path.name
+        if name in LONGEST_FILES:
+            return 0, LONGEST_FILES.index(name)
+        return (1 if item.get_closest_marker('ros') else 2), 0
+    items.sort(key=rank)
+
 
 @pytest.fixture(scope='session', autouse=True)
 def compiled_kernels() -> None:
