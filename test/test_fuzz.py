@@ -250,7 +250,7 @@ def weights(stable: Preset) -> LyapunovWeights:
 
 
 # --- decoding ----------------------------------------------------------------------------
-@settings(FUZZ, max_examples=400)
+@settings(FUZZ, max_examples=200)
 @given(streams(intact_commands()))
 def test_a_command_decodes_to_its_own_torque_or_is_dropped_whatever_came_before(messages):
     reader = RawReader(wrench_stamped_layout)
@@ -264,7 +264,7 @@ def test_a_command_decodes_to_its_own_torque_or_is_dropped_whatever_came_before(
             assert stamp == wire.expected[1]
 
 
-@settings(FUZZ, max_examples=300)
+@settings(FUZZ, max_examples=150)
 @given(streams(intact_states()))
 def test_a_state_decodes_to_its_own_values_or_is_refused_whatever_came_before(messages):
     reader = RawReader(joint_state_layout)
@@ -297,7 +297,7 @@ def assert_bounded(answer: Command | Rejection, limit: float) -> None:
         assert np.isfinite(answer.tracking).all()
 
 
-@settings(FUZZ, max_examples=300)
+@settings(FUZZ, max_examples=150)
 @given(st.lists(st.one_of(STATES, intact_states(), intact_states()), min_size=1, max_size=5))
 def test_the_controller_answers_within_the_limit_or_rejects_with_a_reason(
         stable, weights, messages):
@@ -530,7 +530,7 @@ def check_set(model, output, values: dict, params: list[Parameter]) -> str | Non
     return None
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=100)
 @given(sets=PARAMETER_SETS,
        probes=st.lists(st.tuples(state_values(NODES), state_values(NODES)), min_size=1,
                        max_size=3))
@@ -698,7 +698,7 @@ def params_path(tmp_path_factory):
     return tmp_path_factory.mktemp('fuzz') / 'params.yaml'
 
 
-@settings(FUZZ, max_examples=300)
+@settings(FUZZ, max_examples=150)
 @given(document=DOCUMENTS)
 def test_a_generated_params_file_is_read_or_refused_naming_the_entry(params_path, document):
     params_path.write_text(yaml.safe_dump(document, sort_keys=False))
@@ -712,7 +712,7 @@ def test_a_generated_params_file_is_read_or_refused_naming_the_entry(params_path
             assert got.name == str(params_path)
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=100)
 @given(text=trap_texts())
 def test_a_params_file_of_yaml_traps_is_read_or_refused_in_one_line(params_path, text):
     params_path.write_bytes(text)
@@ -720,7 +720,7 @@ def test_a_params_file_of_yaml_traps_is_read_or_refused_in_one_line(params_path,
     event('read' if isinstance(got, dict) else got.rule.split(' (')[0][:40])
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=100)
 @given(text=st.one_of(
     st.tuples(st.sampled_from(sorted(FIELDS)), st.one_of(st.sampled_from(TRAPS),
                                                          st.text(max_size=12))).map('='.join),

@@ -77,15 +77,20 @@ def test_the_core_imports_with_rclpy_and_every_message_package_unimportable():
 
 
 def test_no_module_is_part_of_an_import_circle():
-    graph = {name: {i for i in imports(path) if i in modules()} for name, path in
-             modules().items()}
+    found = modules()
+    graph = {name: imports(path) & found.keys() for name, path in found.items()}
 
-    def reaches(start: str, goal: str, seen: set[str]) -> bool:
-        for nxt in graph.get(start, ()):
-            if nxt == goal or (nxt not in seen and reaches(nxt, goal, seen | {nxt})):
-                return True
+    def reaches(start: str, goal: str) -> bool:
+        seen, todo = {start}, [start]  # each module visited once: not every path
+        while todo:
+            for nxt in graph.get(todo.pop(), ()):
+                if nxt == goal:
+                    return True
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
         return False
-    circular = sorted(name for name in graph if reaches(name, name, {name}))
+    circular = sorted(name for name in graph if reaches(name, name))
     assert not circular, circular
 
 

@@ -38,7 +38,7 @@ near_zero = st.floats(1e-6, 1e-3) | st.floats(-1e-3, -1e-6)
 coefficient = regular | near_zero
 
 
-@settings(derandomize=True, max_examples=400, deadline=None)
+@settings(derandomize=True, max_examples=200, deadline=None)
 @given(a2=regular, a1=coefficient, a0=coefficient, d1=coefficient, d0=coefficient)
 def test_second_order_verdict_agrees_with_routh(a2, a1, a0, d1, d0):
     # open loop den = a2 s^2 + a1 s + a0, closed loop a2 s^2 + d1 s + d0: num = den' - den

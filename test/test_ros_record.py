@@ -45,6 +45,8 @@ SIM, RECORDER = 'hyperarm_sim.ros.sim_node', 'hyperarm_control.ros.recorder_node
 CONTROLLER = 'hyperarm_control.ros.controller_node'
 ANALYSIS = 'hyperarm_control.ros.analysis_node'
 DURATION = 2.0
+TICKS = round(DURATION * 1000) + 1
+"""The states of a lockstep run of DURATION at the presets' 1 ms control period."""
 PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise',
                  'max_abs_tau', 'control_effort', 'decay_rate', 'lost_commands',
                  'answered_states', 'watchdog_events', 'gravity_ratio')
@@ -79,8 +81,12 @@ def lockstep_bag(tmp_path_factory) -> Path:
             deadline = time.monotonic() + 120
             while proc.poll() is None and time.monotonic() < deadline and not started(run):
                 time.sleep(0.1)
-            with both_cores_busy():
-                out, err = proc.communicate(timeout=600)
+            with both_cores_busy():  # until the bag holds the run, not through its analysis
+                deadline = time.monotonic() + 600
+                while proc.poll() is None and time.monotonic() < deadline and \
+                        read_bag_counts(run).get('/hyperarm/state', 0) < TICKS:
+                    time.sleep(0.1)
+            out, err = proc.communicate(timeout=600)
         finally:
             if proc.poll() is None:
                 proc.terminate()  # the demo stops its nodes on SIGTERM
@@ -124,9 +130,8 @@ def test_a_recorded_run_reads_back_the_same_with_rosbags(lockstep_bag):
         state = [c for c in reader.connections if c.topic == '/hyperarm/state']
         theirs = [reader.deserialize(raw, con.msgtype) for con, _, raw in
                   reader.messages(state)]
-    ticks = round(DURATION * 1000) + 1
-    assert counts['/hyperarm/state'] == ticks == counts['/hyperarm/tendon_moment']
-    assert_every_state_once(lockstep_bag, ticks)  # with both cores busy
+    assert counts['/hyperarm/state'] == TICKS == counts['/hyperarm/tendon_moment']
+    assert_every_state_once(lockstep_bag, TICKS)  # with both cores busy
     assert counts == {t: info.count for t, info in ours.topics.items()}
     assert types == {t: info.msg_type for t, info in ours.topics.items()}
     assert {'/hyperarm/state', '/hyperarm/tendon_moment', '/hyperarm/tendon_moment_cmd',
