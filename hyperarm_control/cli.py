@@ -13,9 +13,7 @@ import signal
 import sys
 from typing import Sequence
 
-from hyperarm_control.records.bag_reader import BagReadError
-from hyperarm_control.records.bag_writer import BagWriteError
-from hyperarm_control.records.run_analysis import AnalysisError
+from hyperarm_control.records.errors import AnalysisError, BagReadError, BagWriteError
 from hyperarm_control.ros import play_command  # argparse only: run() imports ROS
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
 from hyperarm_control.view import DEFAULT_HOST as VIEW_HOST, DEFAULT_PORT as VIEW_PORT

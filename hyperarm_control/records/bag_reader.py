@@ -23,6 +23,7 @@ import struct
 from typing import Any, BinaryIO, Callable, Iterator
 
 from hyperarm_control.records.bag_writer import PARAMETERS_PREFIX, READ_ERRORS
+from hyperarm_control.records.errors import BagReadError
 from hyperarm_sim.interface import (COMMAND, DIAGNOSTICS, join_namespace, PARAMETER_EVENTS, STATE,
                                     TENDON_MOMENT)
 from hyperarm_sim.wire.cdr_columns import (gather_rows, joint_state_layout, LayoutError,
@@ -52,10 +53,6 @@ _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 def _load_yaml(text: str):
     """Parse YAML safely, with libyaml when PyYAML has it (parsing is most of a short read)."""
     return yaml.load(text, Loader=_YAML_LOADER)
-
-
-class BagReadError(RuntimeError):
-    """The bag cannot be read or holds no run; the message says why, in one line."""
 
 
 @dataclass

@@ -36,6 +36,7 @@ from pathlib import Path
 import struct
 from typing import Any, Iterable, Mapping
 
+from hyperarm_control.records.errors import BagWriteError
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -74,10 +75,6 @@ class _PlainDumper(yaml.SafeDumper):
 
 def _dump(data: Any, **kwargs) -> str:
     return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, **kwargs)
-
-
-class BagWriteError(RuntimeError):
-    """A bag cannot be written; the message says why."""
 
 
 def message_definition(msg_type: str) -> str:

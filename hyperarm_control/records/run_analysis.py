@@ -22,6 +22,7 @@ from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, MOMENT_TOPIC,
                                                  PARAMETER_EVENTS_TOPIC, STATE_TOPIC)
+from hyperarm_control.records.errors import AnalysisError
 from hyperarm_sim.config.params import coerce, defaults, FIELDS
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import is_status, SIM_LOOP_STATUS
@@ -38,10 +39,6 @@ MIN_DECAY_POINTS = 10
 PARAMETER_TYPES = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
                    6: 'bool_array_value', 7: 'integer_array_value', 8: 'double_array_value',
                    9: 'string_array_value'}
-
-
-class AnalysisError(ValueError):
-    """The run cannot be analysed; the message says why, in one line."""
 
 
 @dataclass(frozen=True)
