@@ -14,6 +14,7 @@ shuts its context down, so the process exits 0. docs/RECORDS.md says what it lea
 compared with ``ros2 bag play``.
 """
 
+import functools
 import sys
 import threading
 import time
@@ -23,11 +24,9 @@ from hyperarm_control.records.bag_player import (check_hashes, check_types, CLOC
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_sim.errors import ParameterError, require_positive
 from hyperarm_sim.interface import EVENT_QOS
-from hyperarm_sim.ros.node_support import (lean_publisher, message_class, publish_waiting,
-                                           run_node, stamp_of)
-from rcl_interfaces.msg import ParameterDescriptor
+from hyperarm_sim.ros.node_support import (declare_read_only, lean_publisher, message_class,
+                                           publish_waiting, run_node, stamp_of)
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -53,12 +52,13 @@ class PlayerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        path = self._declare('bag', '', 'bag directory or .mcap file to replay')
-        rate = self._declare('rate', 1.0, 'speed factor: 2.0 plays twice as fast')
-        loop = self._declare('loop', False, 'start again from the first message at the end')
-        paused = self._declare('start_paused', False, 'wait for ~/pause false before playing')
-        topics = self._declare('topics', Parameter.Type.STRING_ARRAY,
-                               'topics to replay (unset: every topic of the bag)')
+        declare = functools.partial(declare_read_only, self)
+        path = declare('bag', '', 'bag directory or .mcap file to replay')
+        rate = declare('rate', 1.0, 'speed factor: 2.0 plays twice as fast')
+        loop = declare('loop', False, 'start again from the first message at the end')
+        paused = declare('start_paused', False, 'wait for ~/pause false before playing')
+        topics = declare('topics', Parameter.Type.STRING_ARRAY,
+                         'topics to replay (unset: every topic of the bag)')
         if not path:
             raise ParameterError('bag', 'is required (a bag directory or .mcap file)')
         rate = require_positive('rate', rate)
@@ -90,13 +90,6 @@ class PlayerNode(Node):
                if paused else ''))
         self._thread = threading.Thread(target=self._play, name='hyperarm_player')
         self._thread.start()
-
-    def _declare(self, name: str, default, doc: str):
-        try:
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=doc, read_only=True)).value
-        except ParameterException as err:  # a value of another type: -p rate:=2
-            raise ParameterError(name, str(err)) from None
 
     def _own_hash(self, topic: str) -> str | None:
         """Return this install's type hash of ``topic``, from this node's own publisher."""

@@ -20,6 +20,7 @@ for a recorder that falls behind; a state sent again byte for byte is kept once 
 """
 
 from datetime import datetime
+import functools
 import sys
 import threading
 from typing import Any
@@ -30,10 +31,9 @@ from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import (CONTROLLER_NODE, join_namespace, RECORDED_TOPICS,
                                     RECORDER_NODE, SIM_NODE)
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.node_support import adapted_qos, message_class, qos_dict, run_node
-from rcl_interfaces.msg import ParameterDescriptor
+from hyperarm_sim.ros.node_support import (adapted_qos, declare_read_only, message_class,
+                                           qos_dict, run_node)
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
@@ -49,15 +49,16 @@ class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
         stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-        output = self._declare('output', f'runs/{stamp}', 'bag directory (created)')
-        topics = self._declare('topics', list(RECORDED_TOPICS),
-                               'topics recorded; relative names resolve in this namespace')
-        nodes = self._declare('parameter_nodes', DEFAULT_PARAMETER_NODES,
-                              'nodes whose parameters are stored; relative names resolve in '
-                              'this namespace')
-        flush_period = self._declare('flush_period', 1.0, 'seconds between chunk flushes '
-                                     '(what a kill -9 loses at most)')
-        self.drop_repeats: bool = self._declare(
+        declare = functools.partial(declare_read_only, self)
+        output = declare('output', f'runs/{stamp}', 'bag directory (created)')
+        topics = declare('topics', list(RECORDED_TOPICS),
+                         'topics recorded; relative names resolve in this namespace')
+        nodes = declare('parameter_nodes', DEFAULT_PARAMETER_NODES,
+                        'nodes whose parameters are stored; relative names resolve in this '
+                        'namespace')
+        flush_period = declare('flush_period', 1.0, 'seconds between chunk flushes (what a '
+                               'kill -9 loses at most)')
+        self.drop_repeats: bool = declare(
             'drop_repeats', True, 'keep one copy of a stamped message sent again byte for byte '
             'by the one writer of its topic; count the rest (metadata.yaml custom_data)')
         if not (flush_period > 0.0):
@@ -85,13 +86,6 @@ class RecorderNode(Node):
         self.create_timer(flush_period, self._flush)
         self.loop.start()
         self.get_logger().info(f'recording {len(self.topics)} topics into {self.bag.directory}')
-
-    def _declare(self, name: str, default, doc: str):
-        try:
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=doc, read_only=True)).value
-        except ParameterException as err:
-            raise ParameterError(name, str(err)) from None
 
     # --- discovery -----------------------------------------------------------------------
     def _discover(self) -> None:

@@ -9,6 +9,7 @@ time). Live parameters go through the nodes' own parameter services (AsyncParame
 so their checks decide; a refusal comes back as an error status with the node's reason.
 """
 
+import functools
 import sys
 import threading
 from typing import Any
@@ -21,9 +22,8 @@ from hyperarm_control.view.process import ros_arguments
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.interface import PARAMETER_EVENTS, VIEW_NODE
 from hyperarm_sim.ros.loop_thread import LoopThread
-from hyperarm_sim.ros.node_support import message_class, run_node
-from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
-from rclpy.exceptions import ParameterException
+from hyperarm_sim.ros.node_support import declare_read_only, message_class, run_node
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -40,12 +40,13 @@ class ViewNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        host = self._declare('host', DEFAULT_HOST, 'address the WebSocket server binds; '
-                             'anything but loopback lets the network read every topic')
-        port = self._declare('port', DEFAULT_PORT, 'WebSocket port; 0: any free one')
-        self.allow_set = self._declare('allow_set', False, 'let Foxglove clients set the live '
-                                       'parameters (any web page on this machine can reach '
-                                       'the server)')
+        declare = functools.partial(declare_read_only, self)
+        host = declare('host', DEFAULT_HOST, 'address the WebSocket server binds; anything but '
+                       'loopback lets the network read every topic')
+        port = declare('port', DEFAULT_PORT, 'WebSocket port; 0: any free one')
+        self.allow_set = declare('allow_set', False, 'let Foxglove clients set the live '
+                                 'parameters (any web page on this machine can reach the '
+                                 'server)')
         if not isinstance(port, int) or not 0 <= port <= 65535:
             raise ParameterError('port', 'must be an integer in [0, 65535]', port)
         self.exposed = channels.ParameterMap(self.get_namespace())
@@ -75,13 +76,6 @@ class ViewNode(Node):
             self.get_logger().warning(f'listening on {host}: anyone who reaches port '
                                       f'{self.server.port} can read every topic and set the '
                                       'gains (docs/FOXGLOVE.md)')
-
-    def _declare(self, name: str, default, doc: str):
-        try:
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=doc, read_only=True)).value
-        except ParameterException as err:
-            raise ParameterError(name, str(err)) from None
 
     # --- parameters: called on the server's threads ---------------------------------------
     def values(self, names: list[str]) -> list[foxglove.Parameter]:

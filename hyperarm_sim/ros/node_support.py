@@ -41,6 +41,20 @@ def descriptor(field: Field) -> ParameterDescriptor:
     return desc
 
 
+def declare_read_only(node: Node, name: str, default, doc: str):
+    """
+    Declare a read-only parameter of ``node`` and return its value.
+
+    A value of another type than ``default``'s (``-p rate:=2`` for a double) is a
+    ParameterError naming the parameter, for the one-line error at start.
+    """
+    try:
+        return node.declare_parameter(
+            name, default, ParameterDescriptor(description=doc, read_only=True)).value
+    except ParameterException as err:
+        raise ParameterError(name, str(err)) from None
+
+
 def declare_schema(node: Node, section: str) -> dict[str, Any]:
     """
     Declare every parameter of ``section``; return their values, type-checked.
