@@ -348,8 +348,8 @@ def _simulate(args, spec: str) -> int:
 def _interrupt(signum, frame) -> None:
     # Only the first stops the run: a second Ctrl-C must not cut short the stopping of the
     # processes the demo started (that is bounded, STOP_GRACE_S, then a kill).
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, signal.SIG_IGN)
+    for each in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(each, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
@@ -360,8 +360,8 @@ def _demo(args) -> int:
     preset = Preset.load(args.preset)
     # Both are the demo's own: a shell starts a background job (`hyperarm demo &`, nohup)
     # with SIGINT ignored, and Python keeps that, so `kill -INT` would leave the nodes running.
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _interrupt)
+    for each in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(each, _interrupt)
     if args.view is not None:
         if not 0 < args.view < 65536:
             raise ParameterError('--view', 'must be a port, 1 to 65535', args.view)
