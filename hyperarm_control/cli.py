@@ -347,21 +347,23 @@ def _simulate(args, spec: str) -> int:
 
 def _interrupt(signum, frame) -> None:
     # Only the first stops the run: a second Ctrl-C must not cut short the stopping of the
-    # processes the demo started (that is bounded, STOP_GRACE_S, then a kill).
+    # processes the demo started (bounded: STOP_GRACE_S, then a kill). While it stops them
+    # the demo holds any signal itself (demo.signals_held).
     for each in (signal.SIGINT, signal.SIGTERM):
         signal.signal(each, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
 def _demo(args) -> int:
+    # Both are the demo's own, from its first statement: a non-interactive shell (a script)
+    # starts `hyperarm demo &` with SIGINT ignored, and Python keeps that, so `kill -INT`
+    # would leave the nodes running.
+    for each in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(each, _interrupt)
     from hyperarm_control.records import figures
     from hyperarm_control.ros.demo import DemoError, run_demo
     from hyperarm_control.law.presets import Preset
     preset = Preset.load(args.preset)
-    # Both are the demo's own: a shell starts a background job (`hyperarm demo &`, nohup)
-    # with SIGINT ignored, and Python keeps that, so `kill -INT` would leave the nodes running.
-    for each in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(each, _interrupt)
     if args.view is not None:
         if not 0 < args.view < 65536:
             raise ParameterError('--view', 'must be a port, 1 to 65535', args.view)

@@ -131,27 +131,27 @@ def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
     assert commands.stamp_ns[0] - states.stamp_ns[0] < 0.2e9
 
 
-def ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_the_demo_stops_every_process(tmp_path, signum):
     """
     SIGINT (Ctrl-C, `kill -INT`) or SIGTERM stops the demo and every process it started.
 
-    The demo starts as a shell's background job does (`hyperarm demo &` in a script, nohup):
-    with SIGINT ignored, which Python keeps unless the program installs its own handler.
+    The demo starts as a script's `hyperarm demo &` starts it: with SIGINT ignored, which
+    Python keeps unless the program installs its own handler. The signal comes twice, as
+    from an impatient user: the second must not cut short the stopping of the nodes.
     """
-    proc = subprocess.Popen([EXE, 'demo', '--duration', '120', '--out', str(tmp_path)],
+    proc = subprocess.Popen(['sh', '-c', 'trap "" INT; exec "$0" "$@"', EXE, 'demo',
+                             '--duration', '120', '--out', str(tmp_path)],
                             env=ros_env(new_domain()), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=ignore_sigint)
+                            stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         while len(children_of(tmp_path)) < 4:  # the demo, the recorder and both nodes are up
             assert time.monotonic() < deadline and proc.poll() is None
             time.sleep(0.2)
         time.sleep(2.0)
+        proc.send_signal(signum)
+        time.sleep(0.2)
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)
     finally:

@@ -81,9 +81,11 @@ def test_a_state_sent_again_is_recorded_once_and_the_repeats_are_counted(tmp_pat
                              't = 0.3 s')
                 # The probe may read the state well behind the simulator on a busy machine, so
                 # the pause lasts until the simulator reports its third retry, not a fixed time.
+                before = lockstep_retries(diags)  # answers late on a busy host count too
                 controller.send_signal(signal.SIGSTOP)
                 try:
-                    p.spin_until(lambda: lockstep_retries(diags) >= 3, 120, 'three retries')
+                    p.spin_until(lambda: lockstep_retries(diags) >= before + 3, 120,
+                                 'three retries while the controller is stopped')
                 finally:
                     controller.send_signal(signal.SIGCONT)
                 p.spin_until(lambda: any(s.message.startswith('finished') for m in diags
@@ -93,7 +95,6 @@ def test_a_state_sent_again_is_recorded_once_and_the_repeats_are_counted(tmp_pat
                 p.spin_for(0.3)
         stop(recorder)
         log = output(recorder)
-    assert retries >= 3, retries
     ticks = round(duration * 1000) + 1
     assert_every_state_once(bag, ticks)
     record = recorder_record(bag)

@@ -4,7 +4,8 @@
 The records' errors, each a one-line reason for the user.
 
 Apart from the modules that raise them, so that a command that only catches them (the CLI's
-``main``) does not import the reader, the writer and the analysis, numba and scipy with them.
+``main``) does not import the reader, the writer and the analysis, and with them mcap,
+rosbags and scipy's linalg and optimize.
 """
 
 

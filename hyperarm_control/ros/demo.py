@@ -18,14 +18,16 @@ ratio the controller reported every ``diagnostics_period`` of wall time. Those f
 close to the bag's, not equal, and vary between reruns; there is no answer latency.
 """
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
-from typing import Callable
+from typing import Callable, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
@@ -111,6 +113,32 @@ def _stop(procs: list[subprocess.Popen]) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@contextmanager
+def signals_held() -> Iterator[None]:
+    """
+    Hold SIGINT and SIGTERM for the duration; then deliver the first that came, if any.
+
+    The demo stops what it started within this: an interrupt that lands there, in a run that
+    ended normally or with an error, must not leave the recorder or a node running. Once
+    the old handlers are back, the held signal goes to them, so the caller's own rule
+    decides (the CLI's, or Python's KeyboardInterrupt).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set handlers
+        return
+    held: list[int] = []
+    previous = {each: signal.signal(each, lambda signum, _: held.append(signum))
+                for each in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for each, handler in previous.items():
+            if handler is not None:  # None: installed from C, which Python cannot restore
+                signal.signal(each, handler)
+        if held:
+            signal.raise_signal(held[0])
 
 
 class _Watcher:
@@ -264,11 +292,12 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                            and seen.gravity_reports > reports, 10, procs,
                            'the final loop statistics')
     finally:
-        _stop(procs)
-        _stop(recorder)  # last, so that it has every message the nodes sent
-        for proc in viewer:
-            stop_view(proc)
-        watcher.close()
+        with signals_held():
+            _stop(procs)
+            _stop(recorder)  # last, so that it has every message the nodes sent
+            for proc in viewer:
+                stop_view(proc)
+            watcher.close()
     if record and recorder[0].returncode != 0:
         raise DemoError(f'the recorder exited with code {recorder[0].returncode} (see '
                         f'{run_dir / "recorder.log"})')

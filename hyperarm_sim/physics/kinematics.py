@@ -36,9 +36,8 @@ def _cumulative_trapezoid(y: np.ndarray, s: np.ndarray) -> np.ndarray:
     """
     Return the trapezoid integral of y from s[0] to each s, 0 at s[0].
 
-    scipy.integrate.cumulative_trapezoid(y, s, initial=0) to rounding; importing
-    scipy.integrate (and scipy.special with it) would cost every simulator process 0.35 s of
-    CPU at start.
+    scipy.integrate.cumulative_trapezoid(y, s, initial=0) to rounding, without importing
+    scipy.integrate, and scipy.special with it, at every simulator's start.
     """
     out = np.zeros_like(y)
     np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(s), out=out[1:])
