@@ -99,22 +99,35 @@ def node_process(domain: int, module: str, params: str | Path, *, ros_args: tupl
     if overlay:
         args += ['--params-file', str(overlay)]
     args += list(ros_args)
+    try:
+        with logged_process(args, module, env=ros_env(domain),
+                            process_group=process_group) as proc:
+            yield proc
+    finally:
+        if overlay:
+            overlay.unlink()
+
+
+@contextmanager
+def logged_process(args: list[str], name: str, **popen) -> Iterator[subprocess.Popen]:
+    """
+    Run ``args``, its output in ``proc.stdout``; stop it on the way out.
+
+    On a failure inside the block its output is printed, which pytest shows.
+    """
     log = tempfile.TemporaryFile('w+')  # a pipe nobody reads could fill and block the node
-    proc = subprocess.Popen(args, env=ros_env(domain), stdout=log, stderr=subprocess.STDOUT,
-                            text=True, process_group=process_group)
+    proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, text=True, **popen)
     proc.stdout = log
     try:
         yield proc
     except BaseException:
         stop(proc)
         log.seek(0)
-        print(f'--- {module} output ---\n{log.read()[-4000:]}')  # shown by pytest on failure
+        print(f'--- {name} output ---\n{log.read()[-4000:]}')
         raise
     finally:
         stop(proc)
         log.close()
-        if overlay:
-            overlay.unlink()
 
 
 def stop(proc: subprocess.Popen, grace: float = 10.0) -> None:

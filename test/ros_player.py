@@ -14,10 +14,9 @@ from pathlib import Path
 import re
 import subprocess
 import sys
-import tempfile
 from typing import Callable, Iterator
 
-from ros_harness import Probe, ros_env, stop
+from ros_harness import logged_process, Probe, ros_env
 from std_srvs.srv import SetBool
 
 PLAYER = 'hyperarm_player'
@@ -28,20 +27,9 @@ PLAY = [sys.executable, '-m', 'hyperarm_control.ros.play_command']
 @contextmanager
 def player_process(domain: int, bag: Path, *args: str) -> Iterator[subprocess.Popen]:
     """Run ``hyperarm play BAG --start-paused ARGS``; its output is in ``proc.stdout``."""
-    log = tempfile.TemporaryFile('w+')
-    proc = subprocess.Popen(PLAY + [str(bag), '--start-paused', *args], env=ros_env(domain),
-                            stdout=log, stderr=subprocess.STDOUT, text=True)
-    proc.stdout = log
-    try:
+    with logged_process(PLAY + [str(bag), '--start-paused', *args], 'hyperarm play',
+                        env=ros_env(domain)) as proc:
         yield proc
-    except BaseException:
-        stop(proc)
-        log.seek(0)
-        print(f'--- hyperarm play output ---\n{log.read()[-4000:]}')
-        raise
-    finally:
-        stop(proc)
-        log.close()
 
 
 def follows(p: Probe, node: str, topic: str) -> bool:
