@@ -76,3 +76,19 @@ def test_the_live_books_and_the_recorded_run_count_the_same_lost_commands():
         assert stats.answered_count == answered.sum()
     assert lost_between_answers(np.zeros(5, bool)) == 0
     assert lost_between_answers(np.array([0, 1, 0, 0, 1, 0], bool)) == 2
+
+
+def test_offers_before_a_start_on_the_first_answer_are_not_lost_even_answered_late():
+    stats = LoopStats()
+    for k in range(30):  # the initial state offered every period
+        stats.published(k, k)
+    stats.answered(3, 100)  # the first answer starts the run: the simulator closes the loop
+    stats.loop_closed()
+    stats.published(30, 30)  # the run's first state
+    stats.answered(25, 200)  # an offer still in flight; the controller skipped 4 to 24
+    stats.answered(30, 300)
+    assert stats.lost == 0 and stats.answered_count == 3
+    for k in range(31, 34):
+        stats.published(k, k)
+    stats.answered(33, 400)  # now a state of the run goes unanswered: lost
+    assert stats.lost == 2

@@ -348,6 +348,22 @@ def test_by_default_time_waits_for_a_command_and_the_initial_state_is_offered_me
     assert rig.diagnostics()[1] == 'running'
 
 
+def test_offers_the_controller_skipped_or_answered_after_the_start_are_not_lost(bent):
+    rig = Rig(bent, start=START_ON_FIRST_COMMAND)
+    rig.run_until(START + 30 * rig.period)
+    offers = rig.node.states
+    rig.command(0.0, offers[3].stamp_ns)  # a slow first answer: the run starts
+    rig.command(0.0, offers[25].stamp_ns)  # offers 4 to 24 overwritten, 25 still in flight
+    rig.run_until(rig.now + 3 * rig.period)
+    for sent in rig.node.states[31:]:
+        rig.command(0.0, sent.stamp_ns)
+    values = rig.diagnostics()[2]
+    assert values['lost_commands'] == '0' and values['answered_commands'] == '5'
+    rig.run_until(rig.now + 3 * rig.period)
+    rig.command(0.0, rig.node.states[-1].stamp_ns)  # two of the run's states unanswered
+    assert rig.diagnostics()[2]['lost_commands'] == '2'
+
+
 def test_start_immediately_steps_under_the_safe_moment_from_the_first_period(bent):
     rig = Rig(bent, start=START_IMMEDIATELY, recovery_window=0.02)
     rig.run_until(START + 15 * rig.period)

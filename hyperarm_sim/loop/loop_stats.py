@@ -60,6 +60,18 @@ class LoopStats:
             if self._first_answered is not None and index > self._first_answered:
                 self._unresolved += 1
 
+    def loop_closed(self) -> None:
+        """
+        Note that the run starts now: the states published so far were offers, not its states.
+
+        A simulator that waits for a first answer offers its initial state every period. The
+        controller's first answers are slow, and it skips copies that its one-deep queue
+        overwrites; answers to offers still in flight arrive after the start. Neither is a
+        lost state of the run, as in ``analyse``, which starts at the last offered copy.
+        """
+        self._first_answered = self._published
+        self._unresolved = 0
+
     def answered(self, stamp_ns: int, when_ns: int) -> bool:
         """Note a command answering ``stamp_ns``; False if no such state is pending."""
         pending = self._pending.pop(stamp_ns, None)
@@ -73,7 +85,7 @@ class LoopStats:
             if earlier > index:
                 break
             self._pending.popitem(last=False)
-            skipped += 1
+            skipped += self._first_answered is not None and earlier > self._first_answered
         if self._first_answered is None:
             self._first_answered = index  # what went before was sent before the loop closed
         else:

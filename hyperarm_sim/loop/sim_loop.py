@@ -212,6 +212,7 @@ class SimLoop:
         if not run.started:
             if answered and self._starts_on_answer:
                 self._start(now_ns)  # its reader now knows the writer: nothing is lost
+                run.stats.loop_closed()
         elif self.settings.lockstep and answered_stamp_ns == run.awaited_ns \
                 and not (run.diverged or run.finished) and not self._stopped(now_ns):
             self._advance(1, limited, now_ns)
