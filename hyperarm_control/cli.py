@@ -143,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help=f'serve the run to Foxglove on ws://{VIEW_HOST}:PORT beside it '
                       f'(default port {VIEW_PORT}; docs/FOXGLOVE.md); best with --free-run, '
                       'which runs at the speed of the clock')
+    demo.add_argument('--allow-set', action='store_true',
+                      help="with --view, let Foxglove's Parameters panel set the nodes' live "
+                      'parameters, k1 and k2 among them (read-only otherwise)')
     demo.add_argument('--json', action='store_true', help='print one JSON line instead')
 
     analyze = commands.add_parser(
@@ -355,9 +358,11 @@ def _interrupt(signum, frame) -> None:
 
 
 def _demo(args) -> int:
-    # Both are the demo's own, from its first statement: a non-interactive shell (a script)
-    # starts `hyperarm demo &` with SIGINT ignored, and Python keeps that, so `kill -INT`
-    # would leave the nodes running.
+    if args.allow_set and args.view is None:
+        raise ParameterError('--allow-set', 'needs --view')
+    # Both are the demo's own, before anything that takes time: a non-interactive shell (a
+    # script) starts `hyperarm demo &` with SIGINT ignored, and Python keeps that, so
+    # `kill -INT` would leave the nodes running.
     for each in (signal.SIGINT, signal.SIGTERM):
         signal.signal(each, _interrupt)
     from hyperarm_control.records import figures
@@ -372,7 +377,7 @@ def _demo(args) -> int:
     try:
         summary = run_demo(Path(preset.source), args.duration, not args.free_run, args.out,
                            record=not args.no_record, animate=not args.no_animation,
-                           view_port=args.view)
+                           view_port=args.view, view_allow_set=args.allow_set)
     except DemoError as err:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
         return 1

@@ -197,6 +197,7 @@ BAD_INPUTS = [
     (['param', 'list', '/hyperarm_controller', 'k1'], 'list takes NODE'),
     (['param', 'frobnicate', '/hyperarm_controller'], 'frobnicate'),
     (['param', 'get', '/hyperarm_controller', 'k1', '--timeout', '0'], '--timeout'),
+    (['demo', '--allow-set'], '--allow-set: needs --view'),
 ]
 
 

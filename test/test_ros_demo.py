@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -115,9 +116,17 @@ def test_without_a_recorder_the_summary_says_where_it_comes_from():
     assert 'vary between reruns' in LIVE_ONLY and 'no answer latency' in LIVE_ONLY
 
 
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
 def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
+    port = free_port()
     proc = subprocess.run([EXE, 'demo', '--free-run', '--duration', '3', '--no-animation',
-                           '--json', '--out', str(tmp_path)], env=ros_env(new_domain()),
+                           '--view', str(port), '--allow-set', '--json', '--out',
+                           str(tmp_path)], env=ros_env(new_domain()),
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
@@ -129,6 +138,9 @@ def test_a_free_run_demo_tracks_from_its_first_state(tmp_path):
     states, commands = bag.stamped(STATE_TOPIC), bag.stamped(COMMAND_TOPIC)
     # The bag starts with the initial state offered until the controller answers it.
     assert commands.stamp_ns[0] - states.stamp_ns[0] < 0.2e9
+    # The view ran beside it, and took sets from Foxglove (test_ros_view.py tests them).
+    assert f'server on ws://127.0.0.1:{port} for /, its parameters can be set' in \
+        (tmp_path / 'view.log').read_text()
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])

@@ -220,7 +220,8 @@ the pid of each process by module name (the soak benchmark samples them)."""
 
 def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track: bool = True,
              sim_overrides: dict | None = None, record: bool = False,
-             watch: Watch | None = None, view_port: int | None = None) -> Observed:
+             watch: Watch | None = None, view_port: int | None = None,
+             view_allow_set: bool = False) -> Observed:
     """
     Run the loop for ``duration`` seconds (simulated in lockstep) and return what was seen.
 
@@ -228,7 +229,8 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
     without a third process decoding 1 kHz messages (for the benchmarks). With ``record``
     the recorder runs too, started with the controller and stopped last, and run_dir becomes
     its bag. With ``view_port`` the Foxglove view serves the run on that port
-    (docs/FOXGLOVE.md); the simulator waits for it as a reader of the state.
+    (docs/FOXGLOVE.md), and sets parameters with ``view_allow_set``; the simulator waits for
+    it as a reader of the state.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
@@ -243,7 +245,8 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
     seen = watcher.seen
     try:
         if view_port is not None:
-            viewer.append(start_view(env, run_dir / 'view.log', port=view_port))
+            viewer.append(start_view(env, run_dir / 'view.log', port=view_port,
+                                     allow_set=view_allow_set))
         # The recorder and the controller start together; the simulator once the recorder
         # is seen to follow the controller: DDS discovery here can take up to 3 s, and the
         # simulator starts stepping as soon as its own two readers are there.
@@ -305,7 +308,8 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
 
 
 def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
-             record: bool = True, animate: bool = True, view_port: int | None = None) -> dict:
+             record: bool = True, animate: bool = True, view_port: int | None = None,
+             view_allow_set: bool = False) -> dict:
     """
     Run the demo loop and return its summary; the tracking series and bag go to run_dir.
 
@@ -314,7 +318,8 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
     recorder, what the demo saw live (:func:`summarise`), with a note on stderr of what that
     cannot give.
     """
-    seen = run_loop(params, duration, lockstep, run_dir, record=record, view_port=view_port)
+    seen = run_loop(params, duration, lockstep, run_dir, record=record, view_port=view_port,
+                    view_allow_set=view_allow_set)
     np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
                         tau=np.asarray(seen.tau))
     if not record:

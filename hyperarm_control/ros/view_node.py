@@ -70,8 +70,9 @@ class ViewNode(Node):
         except Exception as err:  # noqa: B902 - the SDK raises its own error types
             raise ParameterError('port', f'cannot listen on {host}:{port}: {err}') from None
         self.loop.start()
+        mode = 'its parameters can be set' if self.allow_set is True else 'read-only'
         self.get_logger().info(f'Foxglove WebSocket server on ws://{host}:{self.server.port} '
-                               f'for {self.get_namespace()}')
+                               f'for {self.get_namespace()}, {mode}')
         if not channels.is_loopback(host):
             self.get_logger().warning(f'listening on {host}: anyone who reaches port '
                                       f'{self.server.port} can read every topic and set the '
