@@ -111,14 +111,17 @@ def build_parser() -> argparse.ArgumentParser:
                           help='simulated time [s]')
     simulate.add_argument('--out', type=Path, metavar='DIR',
                           help='write state_surface.png (Figure 6), error.png (Figure 7), '
-                          'moment.png, lyapunov.png (V and Remark 1 bound) and series.npz here')
+                          'moment.png, lyapunov.png (V and Remark 1 bound), shape_error.png '
+                          '(||q - q_d|| and ||q - q*||), backbone.png and series.npz here')
 
     demo = commands.add_parser(
         'demo', help='the main job: simulator and controller in closed loop over DDS',
         description='Start the simulator and the controller as separate ROS 2 processes on '
         'the certified-stable preset with gravity on (discovery limited to this host, domain from '
         'ROS_DOMAIN_ID, default 0), run the loop, stop everything and print a summary. '
-        'Logs and figures go to runs/<timestamp>/. Ctrl-C stops everything cleanly.')
+        'Logs and figures go to runs/<timestamp>/: error.png, error_offline_vs_dds.png (e(t) '
+        'beside the offline loop of the same preset) and, from the bag, shape_error.png, '
+        'answer_latency.png and backbone.png. Ctrl-C stops everything cleanly.')
     demo.add_argument('--preset', default=DEMO_PRESET, metavar='P',
                       help=f'params file or preset name (default: {DEMO_PRESET})')
     demo.add_argument('--duration', type=_duration, default=10.0, metavar='T',
@@ -160,7 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--json', action='store_true', help='print one JSON object instead')
     analyze.add_argument('--plots', type=Path, metavar='DIR',
                          help='write state_surface.png (Figure 6), error.png (Figure 7), '
-                         'moment.png, lyapunov.png and backbone.png here')
+                         'moment.png, lyapunov.png, backbone.png (with q_d and q*), '
+                         'shape_error.png (||q - q_d|| and ||q - q*||) and answer_latency.png '
+                         '(histogram) here')
     analyze.add_argument('--compare', type=Path, metavar='BAG2',
                          help='a second run to set beside the first (compare_error.png with '
                          '--plots)')
@@ -273,7 +278,9 @@ def _write_outputs(out: Path, run) -> list[Path]:
     from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
     from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
     from hyperarm_control.records import figures
+    from hyperarm_control.records.analyze import backbone_snapshots
     from hyperarm_control.records.rest_point import run_rest_point
+    from hyperarm_sim.physics.kinematics import backbone
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
     weights = run.certificate.weights
@@ -310,6 +317,13 @@ def _write_outputs(out: Path, run) -> list[Path]:
                               f'V(t) of (3.13), {label}', gravity=bool(preset.plant.rho_g),
                               abscissa=(run.plant_spectrum or run.certificate.spectrum).abscissa,
                               caption=caption, **about),
+        figures.shape_error_plot(out / 'shape_error.png', r.t, r.q, preset.law.q_desired,
+                                 preset.grid, f'shape errors, {label}',
+                                 q_rest=None if rest is None else rest.q, caption=caption),
+        figures.backbone_plot(out / 'backbone.png', *backbone_snapshots(preset, r.t, r.q),
+                              f'backbone snapshots, {label}',
+                              rest=None if rest is None else backbone(preset.model, rest.q),
+                              caption=caption),
     ]
 
 
@@ -382,14 +396,28 @@ def _demo(args) -> int:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
         return 1
     series = np.load(args.out / 'tracking.npz')
+    written = ['logs', 'tracking.npz']
     if series['t'].size:
         from hyperarm_control.law.stability import certify
         from hyperarm_control.records.rest_point import run_rest_point
         rest = run_rest_point(preset, certify(preset.model, preset.law), ())
-        figures.error_plot(args.out / 'error.png', series['t'], series['e'],
-                           None if rest is None else rest.e,
-                           f'e(t) over DDS, {summary["mode"]}',
-                           caption=figures.run_caption(preset))
+        written.append(figures.error_plot(args.out / 'error.png', series['t'], series['e'],
+                                          None if rest is None else rest.e,
+                                          f'e(t) over DDS, {summary["mode"]}',
+                                          caption=figures.run_caption(preset)).name)
+    from hyperarm_control.records.analyze import (analyze_bag, offline_overlay_figure,
+                                                  recorded_run_figures, save_all)
+    drawn = {}
+    dds, source = (series['t'], series['e']), '/hyperarm/tracking, every tracking_every-th state'
+    if summary['bag']:
+        # run_demo keeps only the summary of its analysis; the figures need the series.
+        metrics, _ = analyze_bag(args.out)
+        drawn = recorded_run_figures(metrics, args.out.name)
+        dds, source = (metrics['_series']['t'], metrics['_series']['e']), 'the bag, every state'
+    if dds[0].size > 1:
+        drawn['error_offline_vs_dds.png'] = offline_overlay_figure(
+            preset, dds, summary['mode'] == 'lockstep', source)
+    written += [path.name for path in save_all(drawn, args.out)]
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -403,8 +431,9 @@ def _demo(args) -> int:
           f'{summary["answered_commands"]} answered')
     print(f'gravity: ||h(q)|| / ||q|| reached {summary["gravity_ratio_max"]:.4g} against the '
           f'bound eta = {summary["eta"]:.4g} of (2.4)')
-    print(f'logs, tracking.npz, error.png{" and backbone.gif" if summary["animation"] else ""}'
-          f' in {args.out}')
+    if summary['animation']:
+        written.append(Path(summary['animation']).name)
+    print(f'{", ".join(written)} in {args.out}')
     if summary['bag']:
         print(f'bag (rosbag2, MCAP) in {summary["bag"]}: hyperarm analyze {summary["bag"]}')
     return 0
@@ -418,7 +447,7 @@ def preset_prediction(preset) -> float:
 
 def _analyze(args) -> int:
     from hyperarm_control.records.analyze import (analyze_bag, compare_figure, COMPARED,
-                                                  report_lines, write_plots)
+                                                  LATENCY_FIGURE, report_lines, write_plots)
     from hyperarm_control.records.run_analysis import public
     if args.fps is not None and args.animate is None:
         raise ParameterError('--fps', 'sets the frame rate of --animate FILE, which is not '
@@ -438,6 +467,9 @@ def _analyze(args) -> int:
     written = []
     if args.plots is not None:
         written = write_plots(metrics, args.plots, args.bag.name)
+        if LATENCY_FIGURE not in {path.name for path in written}:
+            print(f'hyperarm analyze: warning: no command in {args.bag} answers a state: no '
+                  f'{LATENCY_FIGURE}', file=sys.stderr)
         if other is not None:
             written.append(compare_figure(args.plots, [(args.bag.name, metrics),
                                                        (args.compare.name, other)]))

@@ -12,9 +12,14 @@ from hyperarm_control import cli_doc
 from hyperarm_control.cli import build_parser, main
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.analyze import offline_overlay_figure, recorded_run_figures
+from hyperarm_control.records.bag_writer import BagWriter
+from hyperarm_control.records.run_analysis import analyse, RunRecord
 from hyperarm_sim.errors import ParameterError
+from hyperarm_sim.physics.kinematics import backbone
 import numpy as np
 import pytest
+from test_bag import QOS, run_values, state, write_run
 
 CERTIFY_KEYS = {'spectral_abscissa', 'unstable_modes', 'error_dynamics', 'conditions',
                 'desired_equilibrium_residual', 'stable'}
@@ -137,11 +142,112 @@ def test_simulate_json_and_figures(capsys, tmp_path):
     assert code == 0 and SIMULATE_KEYS <= data.keys()
     assert data['nodes'] == 51 and data['steps'] == 8000 and not data['diverged']
     assert data['final_e'] == pytest.approx(data['predicted_final_e'], abs=2e-3)
-    for name in ('state_surface.png', 'error.png', 'moment.png'):
+    for name in ('state_surface.png', 'error.png', 'moment.png', 'lyapunov.png',
+                 'shape_error.png', 'backbone.png'):
         assert (tmp_path / name).read_bytes().startswith(b'\x89PNG')
     series = np.load(tmp_path / 'series.npz')
     assert series['q'].shape == (series['t'].size, 51)
     np.testing.assert_allclose(series['e'][-1], data['final_e'])
+
+
+def labelled(ax, text: str) -> list:
+    """Return the artists of ``ax`` whose label contains ``text``."""
+    return [a for a in ax.get_children() if text in str(a.get_label())]
+
+
+def test_the_demo_s_overlay_is_simulate_s_e_beside_the_dds_e(capsys, tmp_path):
+    small = ('--set', 'grid.nodes=21')
+    code, _, _ = run_cli(capsys, 'simulate', 'gravity', '--duration', '1', '--out',
+                         str(tmp_path), *small)
+    simulated = np.load(tmp_path / 'series.npz')
+    # Every 10th state, as /hyperarm/tracking carries it, and off by a known amount.
+    t, e = simulated['t'][::10], simulated['e'][::10] + 1e-4
+    fig = offline_overlay_figure(Preset.load('gravity', ['grid.nodes=21']), (t, e), True,
+                                 '/hyperarm/tracking')
+    whole, apart = fig.axes
+    offline, = labelled(whole, 'offline: hyperarm simulate')
+    assert code == 0 and np.array_equal(offline.get_xdata(), simulated['t'])
+    assert np.array_equal(offline.get_ydata(), simulated['e'])
+    dds, = labelled(whole, 'DDS, lockstep: /hyperarm/tracking')
+    assert np.array_equal(dds.get_ydata(), e)
+    difference, = labelled(apart, 'e_DDS − e_offline')
+    np.testing.assert_allclose(difference.get_ydata(), 1e-4, rtol=1e-9)
+
+
+@pytest.fixture(scope='module')
+def recorded_gravity():
+    """One second of the gravity preset on 21 nodes, offline, as a recorded run's arrays."""
+    preset = Preset.load('gravity', ['grid.nodes=21'])
+    r = run_closed_loop(preset, 1.0, progress=False).result
+    return preset, r, np.round(r.t * 1e9).astype(np.int64)
+
+
+def test_a_recorded_run_s_figures_count_every_answer_and_draw_where_it_rests(recorded_gravity):
+    preset, r, stamps = recorded_gravity
+    answered = np.arange(stamps.size) % 7 != 3
+    latency_ns = 200_000 + (np.arange(stamps.size) % 13) * 37_000
+    record = RunRecord(dict(preset.values), stamps, stamps.copy(), stamps.copy(), r.q, r.q_t,
+                       command_stamp_ns=stamps[answered],
+                       command_publish_ns=(stamps + latency_ns)[answered])
+    metrics = analyse(record)
+    drawn = recorded_run_figures(metrics, 'run')
+    assert set(drawn) == {'shape_error.png', 'answer_latency.png', 'backbone.png'}
+    histogram = drawn['answer_latency.png'].axes[0]
+    counts = np.array([bar.get_height() for bar in histogram.patches])
+    assert counts.sum() == metrics['answered_states'] == answered.sum()
+    np.testing.assert_allclose(np.sort(metrics['_series']['latency_ms']),
+                               np.sort(latency_ns[answered] * 1e-6), rtol=1e-12)
+    p50, = labelled(histogram, 'p50')
+    assert p50.get_xdata()[0] == pytest.approx(metrics['answer_latency_p50_ms'])
+    rested, = labelled(drawn['backbone.png'].axes[0], 'q*, where the loop rests')
+    from hyperarm_control.law.stability import certify
+    x, z = backbone(preset.model, certify(preset.model, preset.law).spectrum.equilibrium)
+    assert np.array_equal(rested.get_xdata(), x) and np.array_equal(rested.get_ydata(), z)
+    shapes = drawn['shape_error.png'].axes[0]
+    assert labelled(shapes, 'to where the loop rests')
+
+
+def test_after_a_live_change_of_q_d_the_shape_error_is_to_the_q_d_then_in_force(
+        recorded_gravity):
+    preset, r, stamps = recorded_gravity
+    change = (int(stamps[500]), '/hyperarm_controller', 'desired.amplitude', 1.0)
+    record = RunRecord(dict(preset.values), stamps, stamps.copy(), stamps.copy(), r.q, r.q_t,
+                       changes=[change])
+    drawn = recorded_run_figures(analyse(record), 'run')
+    assert 'answer_latency.png' not in drawn  # no command, no latency
+    shapes = drawn['shape_error.png'].axes[0]
+    to_desired, = labelled(shapes, 'to the desired shape')
+    after = Preset.load('gravity', ['grid.nodes=21', 'desired.amplitude=1.0']).law.q_desired
+    in_force = np.where((r.t >= r.t[500])[:, None], after, preset.law.q_desired)
+    expected = np.sqrt(np.trapezoid((r.q - in_force) ** 2, preset.grid.s, axis=1))
+    np.testing.assert_allclose(to_desired.get_ydata(), expected, rtol=1e-12)
+    # The law changed: where the arm rests is no longer known.
+    assert not labelled(shapes, 'q*') and not labelled(drawn['backbone.png'].axes[0], 'q*')
+
+
+def test_analyze_plots_add_the_shape_errors_the_latency_and_q_star(capsys, tmp_path):
+    write_run(tmp_path / 'run', 200)
+    plots = tmp_path / 'plots'
+    code, out, err = run_cli(capsys, 'analyze', str(tmp_path / 'run'), '--plots', str(plots))
+    assert code == 0 and err == ''
+    names = [Path(line.split()[-1]).name for line in out.splitlines()
+             if line.startswith('wrote ')]
+    assert sorted(names) == sorted({'state_surface.png', 'error.png', 'moment.png',
+                                    'lyapunov.png', 'backbone.png', 'shape_error.png',
+                                    'answer_latency.png'})
+    for name in names:
+        assert (plots / name).read_bytes().startswith(b'\x89PNG')
+    states_only = BagWriter(tmp_path / 'states_only')
+    states_only.add_topic('/hyperarm/state', 'sensor_msgs/msg/JointState', QOS)
+    states_only.add_parameters('/hyperarm_sim', run_values())
+    for k in range(50):
+        states_only.write('/hyperarm/state', state(k), k * 1_000_000, k * 1_000_000, k + 1)
+    states_only.close()
+    code, _, err = run_cli(capsys, 'analyze', str(tmp_path / 'states_only'), '--plots',
+                           str(tmp_path / 'quiet'))
+    assert code == 0 and len(err.strip().splitlines()) == 1
+    assert 'no command' in err and 'no answer_latency.png' in err
+    assert not (tmp_path / 'quiet' / 'answer_latency.png').exists()
 
 
 def test_simulate_reports_divergence(capsys):

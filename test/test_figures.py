@@ -9,11 +9,13 @@ from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records import figures
+from hyperarm_control.records.analyze import backbone_snapshots
 from hyperarm_control.records.rest_point import run_rest_point
 from hyperarm_control.study import nyquist as ny
 from hyperarm_control.study.gain_map import gain_map
 from hyperarm_control.study.gain_map_figure import gain_map_figure
 from hyperarm_control.study.nyquist_figures import polar_figure
+from hyperarm_sim.physics.kinematics import backbone
 import numpy as np
 import pytest
 
@@ -209,6 +211,100 @@ def test_lyapunov_slopes_start_at_and_are_labelled_by_the_first_positive_sample(
     assert slope.get_ydata()[first] == pytest.approx(v[first])
     text = ' '.join(figure_text(fig).split())
     assert 'the slopes start at t = 0.5 s' in text and 'through the simulated loop' in text
+
+
+def l2_over_s(s: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Return sqrt(int (rows)^2 ds) by numpy's trapezoid rule, row by row."""
+    return np.sqrt(np.trapezoid(np.square(rows), s, axis=-1))
+
+
+def test_shape_errors_are_the_l2_distances_to_q_d_and_to_the_rest_point():
+    preset = Preset.load('gravity', ['grid.nodes=21'])
+    run = run_closed_loop(preset, 30.0, progress=False)
+    r, q_d, s = run.result, preset.law.q_desired, preset.grid.s
+    rest = run_rest_point(preset, run.certificate, ())
+    fig = figures.shape_error_figure(r.t, r.q, q_d, preset.grid, q_rest=rest.q)
+    ax = fig.axes[0]
+    to_desired, = labelled(ax, 'to the desired shape')
+    to_rest, = labelled(ax, 'to where the loop rests')
+    level, = labelled(ax, 'what ‖q − q_d‖ tends to')
+    for line, shape in ((to_desired, q_d), (to_rest, rest.q)):
+        assert np.array_equal(line.get_xdata(), r.t)
+        np.testing.assert_allclose(line.get_ydata(), l2_over_s(s, r.q - shape), rtol=1e-12)
+    gap = l2_over_s(s, rest.q - q_d)
+    assert level.get_ydata()[0] == pytest.approx(gap)
+    # Settled, the arm is at q*, and as far from q_d as q* is: e alone does not show that.
+    assert to_rest.get_ydata()[-1] < 0.01 * gap
+    assert to_desired.get_ydata()[-1] == pytest.approx(gap, rel=0.01)
+    assert ax.get_yscale() == 'log' and '[rad m^½]' in ax.get_ylabel()
+
+
+def test_a_run_that_rests_nowhere_gets_no_q_star_and_says_why():
+    preset = Preset.load('paper_section4', ['grid.nodes=21'])
+    r = run_closed_loop(preset, 2.0, progress=False).result
+    fig = figures.shape_error_figure(r.t, r.q, preset.law.q_desired, preset.grid)
+    ax = fig.axes[0]
+    assert len(labelled(ax, '‖q(t) − q_d‖')) == 1 and not labelled(ax, 'q*')
+    assert 'no rest point q* is drawn' in figure_text(fig)
+
+
+def test_the_backbone_figure_draws_q_star_beside_q_d(gravity_run):
+    preset, r = gravity_run.preset, gravity_run.result
+    rest = run_rest_point(preset, gravity_run.certificate, ())
+    curves, desired = backbone_snapshots(preset, r.t, r.q)
+    fig = figures.backbone_figure(curves, desired, rest=backbone(preset.model, rest.q))
+    ax = fig.axes[0]
+    rested, = labelled(ax, 'q*, where the loop rests')
+    x, z = backbone(preset.model, gravity_run.certificate.spectrum.equilibrium)
+    assert np.array_equal(rested.get_xdata(), x) and np.array_equal(rested.get_ydata(), z)
+    wanted, = labelled(ax, 'q_d, desired')
+    tip_apart = np.hypot(x[-1] - wanted.get_xdata()[-1], z[-1] - wanted.get_ydata()[-1])
+    assert tip_apart > 0.05  # [m]: q* is visibly not q_d
+    assert not labelled(figures.backbone_figure(curves, desired).axes[0], 'q*')
+
+
+@pytest.mark.parametrize('latency_ms', [
+    np.concatenate([np.full(900, 0.2), np.linspace(0.3, 2.0, 95), [7.5, 12.0, 40.0, 41.0, 90.0]]),
+    np.array([0.0, 0.1, 0.1, 0.4]),
+    np.full(5, 0.3),
+])
+def test_the_latency_histogram_counts_each_latency_once_with_analyze_s_percentiles(latency_ms):
+    fig = figures.latency_figure(latency_ms, lost=3)
+    ax = fig.axes[0]
+    counts = np.array([bar.get_height() for bar in ax.patches])
+    assert counts.sum() == latency_ms.size
+    p50, = labelled(ax, 'p50')
+    p99, = labelled(ax, 'p99')
+    largest, = labelled(ax, 'max')
+    assert p50.get_xdata()[0] == pytest.approx(np.percentile(latency_ms, 50))
+    assert p99.get_xdata()[0] == pytest.approx(np.percentile(latency_ms, 99))
+    assert largest.get_xdata()[0] == latency_ms.max() < ax.get_xlim()[1]
+    assert ax.get_title().endswith(f'{latency_ms.size} answered states, 3 lost')
+    assert ax.get_xscale() == ('log' if latency_ms.min() > 0 and np.ptp(latency_ms) else
+                               'linear')
+    assert '[ms]' in ax.get_xlabel()
+
+
+def test_the_offline_and_dds_overlay_shows_both_and_blanks_a_stretch_without_states():
+    t_off = np.arange(0.0, 2.0005, 1e-3)
+    e_off = np.exp(-t_off) * np.cos(4.0 * t_off)
+    kept = (t_off < 0.5) | (t_off > 0.8)  # 0.3 s without a state, as a stalled run has
+    t_dds = t_off[kept][::10]
+    e_dds = np.interp(t_dds, t_off, e_off) + 1e-3 * t_dds
+    fig = figures.offline_dds_figure((t_dds, e_dds), (t_off, e_off), lockstep=False,
+                                     source='the bag')
+    whole, apart = fig.axes
+    offline, = labelled(whole, 'offline: hyperarm simulate')
+    assert np.array_equal(offline.get_ydata(), e_off)
+    dds, = labelled(whole, 'DDS, free run: the bag')
+    blank = np.isnan(dds.get_ydata())
+    assert blank.sum() == 1 and np.array_equal(dds.get_ydata()[~blank], e_dds)
+    difference, = labelled(apart, 'e_DDS − e_offline')
+    np.testing.assert_allclose(difference.get_ydata()[~blank], 1e-3 * t_dds, atol=1e-15)
+    assert f'max |·| = {1e-3 * t_dds.max():.3g} rad m' in difference.get_label()
+    gap = t_dds[1:][t_dds[1:] > 0.8][0] - t_dds[t_dds < 0.5][-1]
+    assert f'1 gap(s) between DDS states longer than 10 sample spacings ({gap:.3g} s in all)' \
+        in ' '.join(figure_text(fig).split())
 
 
 @pytest.fixture(scope='module')

@@ -5,19 +5,23 @@
 from pathlib import Path
 from typing import Any
 
+from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.records import figures
 from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
 from hyperarm_control.records.bag_writer import DROPPED_REPEATS
 from hyperarm_control.records.rest_point import RestPoint, run_rest_point
-from hyperarm_control.records.run_analysis import analyse, ANALYSED_FIELDS, RunRecord
+from hyperarm_control.records.run_analysis import (analyse, ANALYSED_FIELDS, law_segments,
+                                                   RunRecord)
 from hyperarm_sim.config.params import read_params_file, resolve_preset
 from hyperarm_sim.interface import join_namespace, STATE
 from hyperarm_sim.physics.kinematics import backbone
+from matplotlib.figure import Figure
 import numpy as np
 
 MAX_LYAPUNOV_SAMPLES = 2000
 BACKBONE_SNAPSHOTS = 6
+LATENCY_FIGURE = 'answer_latency.png'
 
 
 def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], str]:
@@ -85,7 +89,11 @@ def backbone_snapshots(preset, t: np.ndarray, q: np.ndarray, count: int = BACKBO
 
 
 def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
-    """Write the run's PNGs into ``out``: Figures 6 and 7 style, tau, V, backbones."""
+    """
+    Write the run's PNGs into ``out``: Figures 6 and 7 style, tau, V, and the rest below.
+
+    The rest are :func:`recorded_run_figures`': the shape errors, latency and backbones.
+    """
     out.mkdir(parents=True, exist_ok=True)
     series = metrics['_series']
     preset, t = series['preset'], series['t']
@@ -114,15 +122,68 @@ def write_plots(metrics: dict[str, Any], out: Path, label: str) -> list[Path]:
         out / 'lyapunov.png', tv, value, slopes, f'V(t), {label}',
         gravity=bool(preset.plant.rho_g), abscissa=metrics['certified_spectral_abscissa'],
         caption=caption, **about))
-    curves, desired = backbone_snapshots(preset, t, series['q'])
-    written.append(figures.backbone_plot(out / 'backbone.png', curves, desired,
-                                         f'backbone snapshots, {label}', caption=caption))
+    written += save_all(recorded_run_figures(metrics, label), out)
     if marks:
         written.append(figures.compare_plot(out / 'error_changes.png',
                                             [(label, t, series['e'], marks)],
                                             f'e(t) and live parameter changes, {label}',
                                             caption=caption))
     return written
+
+
+def desired_shapes(preset, t: np.ndarray, changes) -> np.ndarray:
+    """Return the q_d(s) in force at the times ``t``: one shape, or a row per time."""
+    segments = law_segments(preset, changes)
+    if len(segments) == 1:
+        return preset.law.q_desired
+    rows = np.empty((t.size, preset.grid.nodes))
+    for start, law in segments:
+        rows[t >= start] = law.q_desired
+    return rows
+
+
+def recorded_run_figures(metrics: dict[str, Any], label: str) -> dict[str, Figure]:
+    """
+    Return a recorded run's shape errors, answer latency and backbones with q*, by file name.
+
+    From ``metrics``, :func:`analyze_bag`'s. A bag without answers has no latency figure.
+    """
+    series = metrics['_series']
+    preset, t, q = series['preset'], series['t'], series['q']
+    rest = run_rest_point(preset, series['certificate'], series['changes'])
+    caption = figures.run_caption(preset)
+    drawn = {'shape_error.png': figures.shape_error_figure(
+        t, q, desired_shapes(preset, t, series['changes']), preset.grid,
+        f'shape errors, {label}', q_rest=None if rest is None else rest.q, caption=caption)}
+    if series['latency_ms'].size:
+        drawn[LATENCY_FIGURE] = figures.latency_figure(
+            series['latency_ms'], f'answer latency, {label}', lost=metrics['lost_commands'],
+            caption=caption)
+    drawn['backbone.png'] = figures.backbone_figure(
+        *backbone_snapshots(preset, t, q), f'backbone snapshots, {label}',
+        rest=None if rest is None else backbone(preset.model, rest.q), caption=caption)
+    return drawn
+
+
+def offline_overlay_figure(preset, dds: tuple[np.ndarray, np.ndarray], lockstep: bool,
+                           source: str) -> Figure:
+    """
+    Return e(t) over DDS beside the offline closed loop of ``preset``, as simulate runs it.
+
+    The offline run lasts as long as the DDS series ``dds`` = (t, e) spans; ``source`` says
+    where that series comes from.
+    """
+    t, e = dds
+    offline = run_closed_loop(preset, float(t[-1]), progress=False).result
+    return figures.offline_dds_figure(
+        (t, e), (offline.t, offline.e), f'e(t) offline and over DDS, {Path(preset.source).stem}',
+        lockstep=lockstep, source=source, caption=figures.run_caption(preset))
+
+
+def save_all(drawn: dict[str, Figure], out: Path) -> list[Path]:
+    """Write each figure of ``drawn`` to ``out`` under its name; return the paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    return [figures.save(fig, out / name) for name, fig in drawn.items()]
 
 
 def compare_figure(out: Path, runs: list[tuple[str, dict[str, Any]]]) -> Path:

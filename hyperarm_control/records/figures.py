@@ -3,6 +3,9 @@
 """
 Figures of one run: Figure 6 (q(t, s)) and Figure 7 (e(t)) of the paper, tau, V, backbones.
 
+Beside them, what a reader looks for first: the shape errors to q_d and to the rest point
+q*, the answer latency, and e(t) over DDS against the offline loop.
+
 Every figure labels its axes with units and can carry a caption line with the preset and its
 key constants (:func:`run_caption`), so that a figure read on its own says what was run.
 """
@@ -31,6 +34,8 @@ an arm any more but a blow-up, whose growth a linear axis would flatten into a w
 SYMLOG_LINEAR = np.pi
 """Below this |q| [rad] the symlog axis stays linear: the range of a real shape."""
 CAPTION_WIDTH = 120
+"""Characters per caption line on a figure 7.5 in wide or wider; narrower ones wrap sooner."""
+CAPTION_FIGURE_WIDTH = 7.5
 DPI = 110
 
 
@@ -46,7 +51,10 @@ def run_caption(preset) -> str:
 
 def _lay_out(fig: Figure, caption: str = '') -> Figure:
     """Add the caption under the axes and lay the figure out."""
-    lines = textwrap.wrap(caption, CAPTION_WIDTH) if caption else []
+    # At the caption's font size a line of CAPTION_WIDTH fills 7.5 in: on the backbone's
+    # 5.5 in it ran off the figure.
+    width = int(CAPTION_WIDTH * min(1.0, fig.get_figwidth() / CAPTION_FIGURE_WIDTH))
+    lines = textwrap.wrap(caption, width) if caption else []
     if lines:
         fig.text(0.01, 0.01, '\n'.join(lines), fontsize=7.5, color='0.25', va='bottom')
     height = fig.get_figheight()
@@ -412,15 +420,24 @@ def lyapunov_figure(t: np.ndarray, v: np.ndarray, slopes: list[Slope], title: st
 
 def backbone_figure(curves: list[tuple[float, np.ndarray, np.ndarray]],
                     desired: tuple[np.ndarray, np.ndarray] | None = None, title: str = '',
-                    *, caption: str = '') -> Figure:
-    """Plot backbone snapshots r(s) = (x, z) at the given times, with q_d's backbone."""
+                    *, rest: tuple[np.ndarray, np.ndarray] | None = None,
+                    caption: str = '') -> Figure:
+    """
+    Plot backbone snapshots r(s) = (x, z) at the given times, with q_d's and q*'s backbones.
+
+    ``rest`` is the backbone of q*, where the loop rests (give only
+    :func:`~hyperarm_control.records.rest_point.run_rest_point`'s, None where it rests
+    nowhere): where q_d is no equilibrium the last snapshot lies on it, not on q_d's.
+    """
     fig = Figure(figsize=(5.5, 6.0))
     ax = fig.add_subplot()
     colours = matplotlib.colormaps['viridis'](np.linspace(0, 1, max(1, len(curves))))
     for (t, x, z), colour in zip(curves, colours):
         ax.plot(x, z, color=colour, lw=1.5, label=f't = {t:.3g} s')
     if desired is not None:
-        ax.plot(*desired, color='crimson', ls='--', lw=1.5, label='q_d')
+        ax.plot(*desired, color='crimson', ls='--', lw=1.5, label='q_d, desired')
+    if rest is not None:
+        ax.plot(*rest, color='black', ls=':', lw=1.8, label='q*, where the loop rests')
     ax.plot([0.0], [0.0], 'ks', label='base')
     ax.set_aspect('equal', adjustable='datalim')
     return _finish(fig, ax, 'x [m]', 'z [m]', title or 'Backbone snapshots',
@@ -440,6 +457,144 @@ def compare_figure(runs: list[tuple[str, np.ndarray, np.ndarray, list[tuple[floa
     ax.axhline(0.0, color='0.5', lw=0.8)
     return _finish(fig, ax, 't [s]', 'e [rad m]', title or 'e(t), compared',
                    caption=caption)
+
+
+def shape_error_figure(t: np.ndarray, q: np.ndarray, q_desired: np.ndarray, grid,
+                       title: str = '', *, q_rest: np.ndarray | None = None,
+                       caption: str = '') -> Figure:
+    """
+    Plot the shape errors ||q(t) - q_d|| and ||q(t) - q*|| in L2(0, l), on a log scale.
+
+    e is one number: it settles where the loop rests, at q*, which is not q_d where q_d is
+    no equilibrium. There ||q - q_d|| tends to ||q* - q_d||, drawn as a level, and only
+    ||q - q*|| goes on to 0. ``q_desired`` is q_d(s), or one row per sample where q_d
+    changed during the run; ``grid`` integrates over s (its ``norm``). Give ``q_rest`` only
+    where the run's arm rests (:func:`~hyperarm_control.records.rest_point.run_rest_point`).
+    """
+    fig = Figure(figsize=(7.5, 4.4))
+    ax = fig.add_subplot()
+    notes = []
+    to_desired = grid.norm(q - q_desired)
+    shown = np.isfinite(to_desired) & (to_desired > 0.0)
+    ax.semilogy(t[shown], to_desired[shown], color='crimson', lw=1.5,
+                label='‖q(t) − q_d‖, to the desired shape')
+    if q_rest is not None:
+        to_rest = grid.norm(q - q_rest)
+        shown = np.isfinite(to_rest) & (to_rest > 0.0)
+        ax.semilogy(t[shown], to_rest[shown], color='black', lw=1.5,
+                    label='‖q(t) − q*‖, to where the loop rests')
+        gap = q_rest - (q_desired if np.ndim(q_desired) == 1 else q_desired[-1])
+        level = float(grid.norm(gap))
+        if level > 0.0:
+            ax.axhline(level, color='crimson', ls='--', lw=1.0,
+                       label=f'‖q* − q_d‖ = {level:.3g} rad m^½: what ‖q − q_d‖ tends to')
+            notes.append(f'at rest the arm keeps ‖q* − q_d‖ = {level:.3g} rad m^½ from q_d '
+                         f'(up to {np.abs(gap).max():.3g} rad at a node), whatever e does')
+    else:
+        notes.append('no rest point q* is drawn: the loop rests nowhere, or the law changed '
+                     'during the run')
+    text = '; '.join(notes + ([caption] if caption else []))
+    return _finish(fig, ax, 't [s]', 'L2 norm over s, ‖·‖ [rad m^½]',
+                   title or 'Shape errors ‖q − q_d‖ and ‖q − q*‖', caption=text, which='both')
+
+
+LATENCY_BINS = 60
+
+
+def latency_figure(latency_ms: np.ndarray, title: str = '', *, lost: int | None = None,
+                   caption: str = '') -> Figure:
+    """
+    Draw the histogram of the answer latencies [ms], one count per answered state.
+
+    The latencies are those of ``hyperarm analyze`` (the controller's source time of the
+    first answer to a state, minus the simulator's of the state), p50 and p99 as it reports
+    them (numpy's linear percentile). The bins are log-spaced when every latency is above
+    0, so the tail past p99, a few states of thousands, stays in view beside the bulk.
+    """
+    latency_ms = np.asarray(latency_ms, dtype=float)
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.add_subplot()
+    heading = (title or 'Answer latency') + ': ' + (
+        f'{latency_ms.size} answered states' if latency_ms.size else 'no answered state') + (
+        '' if lost is None else f', {lost} lost')
+    if not latency_ms.size:
+        return _finish(fig, ax, 'answer latency [ms]', 'answered states per bin', heading,
+                       legend=False, caption=caption)
+    low, high = float(latency_ms.min()), float(latency_ms.max())
+    logarithmic = low > 0.0 and high > low
+    if logarithmic:
+        edges = np.geomspace(low, high, LATENCY_BINS + 1)
+    elif high > low:
+        edges = np.linspace(low, high, LATENCY_BINS + 1)
+    else:  # one value: one bin about it
+        width = max(abs(low) * 1e-3, 1e-6)
+        edges = np.array([low - width, low + width])
+    ax.hist(latency_ms, bins=edges, color='tab:blue', alpha=0.8,
+            label=f'{latency_ms.size} answered states')
+    p50, p99 = np.percentile(latency_ms, [50, 99])
+    ax.axvline(p50, color='tab:green', ls='--', lw=1.2, label=f'p50 {p50:.3f} ms')
+    ax.axvline(p99, color='tab:orange', ls='--', lw=1.2, label=f'p99 {p99:.3f} ms')
+    ax.axvline(high, color='crimson', ls=':', lw=1.2, label=f'max {high:.3f} ms')
+    if logarithmic:
+        ax.set_xscale('log')
+        ax.set_xlim(low / 1.2, high * 1.2)  # room past the max, whose line is no frame
+    ax.set_yscale('log')
+    # Above the middle of the axis: the bulk is on the left, and the max line on the right.
+    ax.legend(fontsize=8, loc='upper center')
+    return _finish(fig, ax, 'answer latency: state sent to answer sent [ms]'
+                   + (' (log)' if logarithmic else ''), 'answered states per bin (log)',
+                   heading, legend=False, caption=caption, which='both')
+
+
+GAP_SPACINGS = 10
+"""A DDS series' samples further apart than this many median spacings leave a gap."""
+
+
+def offline_dds_figure(dds: tuple[np.ndarray, np.ndarray],
+                       offline: tuple[np.ndarray, np.ndarray], title: str = '', *,
+                       lockstep: bool, source: str, caption: str = '') -> Figure:
+    """
+    Overlay e(t) of the loop over DDS and of the offline closed loop of the same preset.
+
+    ``dds`` and ``offline`` are (t, e); ``source`` says where the DDS series comes from.
+    The lower panel is e_DDS - e_offline at the DDS samples (the offline e interpolated):
+    in lockstep the simulator steps only on each answer, as the offline loop does, so the two
+    differ by rounding; in free run the simulator steps on its clock under the latest command, so
+    late and lost commands, and the wall-clock stamps, make them differ.
+    """
+    (t_dds, e_dds), (t_off, e_off) = (tuple(np.asarray(a, dtype=float) for a in pair)
+                                      for pair in (dds, offline))
+    fig = Figure(figsize=(7.5, 5.6))
+    whole, apart = fig.subplots(2, 1, sharex=True, height_ratios=(2.0, 1.2))
+    mode = 'lockstep' if lockstep else 'free run'
+    difference = e_dds - np.interp(t_dds, t_off, e_off)
+    worst = float(np.nanmax(np.abs(difference))) if difference.size else float('nan')
+    spacing = np.diff(t_dds)
+    gaps = np.flatnonzero(spacing > GAP_SPACINGS * np.median(spacing)) if spacing.size \
+        else np.zeros(0, dtype=int)
+    # A straight line across a stretch without states would look like data.
+    t_shown, e_shown, difference = (np.insert(a, gaps + 1, np.nan)
+                                    for a in (t_dds, e_dds, difference))
+    # Wide and pale under the DDS line: in lockstep the two coincide, and both must show.
+    whole.plot(t_off, e_off, color='tab:orange', lw=4.0, alpha=0.45,
+               label='offline: hyperarm simulate, same preset, one process')
+    whole.plot(t_shown, e_shown, color='tab:blue', lw=1.2, label=f'DDS, {mode}: {source}')
+    whole.axhline(0.0, color='0.5', lw=0.8)
+    whole.set_ylabel('e [rad m]')
+    whole.set_title(title or f'e(t) offline and over DDS ({mode})')
+    whole.grid(True, alpha=0.3)
+    whole.legend(fontsize=8)
+    apart.plot(t_shown, difference, color='tab:blue', lw=1.0,
+               label=f'e_DDS − e_offline, max |·| = {worst:.3g} rad m')
+    apart.axhline(0.0, color='0.5', lw=0.8)
+    notes = [f'{gaps.size} gap(s) between DDS states longer than {GAP_SPACINGS} sample '
+             f'spacings ({spacing[gaps].sum():.3g} s in all), left blank'] if gaps.size else []
+    text = '; '.join(notes + ([caption] if caption else []))
+    return _finish(fig, apart, 't [s]', 'difference [rad m]',
+                   'lockstep: the simulator waits for each answer, as the offline loop does'
+                   if lockstep else
+                   'free run: the simulator keeps its clock; late and lost commands shift e',
+                   caption=text)
 
 
 def state_surface(path: Path, *args, **kwargs) -> Path:
@@ -470,3 +625,18 @@ def backbone_plot(path: Path, *args, **kwargs) -> Path:
 def compare_plot(path: Path, *args, **kwargs) -> Path:
     """Write :func:`compare_figure` to ``path``; return the path."""
     return save(compare_figure(*args, **kwargs), path)
+
+
+def shape_error_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`shape_error_figure` to ``path``; return the path."""
+    return save(shape_error_figure(*args, **kwargs), path)
+
+
+def latency_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`latency_figure` to ``path``; return the path."""
+    return save(latency_figure(*args, **kwargs), path)
+
+
+def offline_dds_plot(path: Path, *args, **kwargs) -> Path:
+    """Write :func:`offline_dds_figure` to ``path``; return the path."""
+    return save(offline_dds_figure(*args, **kwargs), path)

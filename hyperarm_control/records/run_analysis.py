@@ -259,7 +259,7 @@ def analyse(record: RunRecord) -> dict[str, Any]:
         'k1': float(preset.law.gains.k1), 'k2': float(preset.law.gains.k2),
     }
     metrics['_series'] = {'t': t, 'y': y, 'e': e, 'e_dot': e_dot, 'q': q, 'v': v, 'tm': tm,
-                          'tau': tau,
+                          'tau': tau, 'latency_ms': latency_ms,
                           'preset': preset, 'certificate': certificate, 'changes': changes}
     return metrics
 
