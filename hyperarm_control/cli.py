@@ -14,7 +14,7 @@ import sys
 from typing import Sequence
 
 from hyperarm_control.records.errors import AnalysisError, BagReadError, BagWriteError
-from hyperarm_control.ros import play_command  # argparse only: run() imports ROS
+from hyperarm_control.ros import call_command, play_command  # argparse only: run() imports ROS
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
 from hyperarm_control.view import DEFAULT_HOST as VIEW_HOST, DEFAULT_PORT as VIEW_PORT
 from hyperarm_sim.config.params import (DEFAULT_PRESET, FIELDS, parse_override,
@@ -231,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="write the Foxglove layout with --namespace's topic names to FILE "
                       'and exit')
     play_command.add_parser(commands)
+    call_command.add_parser(commands)
     return parser
 
 
@@ -652,6 +653,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _view(args)
         if args.command == 'play':
             return play_command.run(args)
+        if args.command == 'call':
+            return call_command.run(args)
         if args.command == 'simulate':
             return _simulate(args, args.params)
         if args.command == 'analyze':

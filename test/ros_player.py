@@ -6,7 +6,8 @@
 A DDS writer sees a new reader a little before that reader takes its samples, and a volatile
 sample sent in between is lost: so the player starts with ``--start-paused``, the test waits
 until every reader it needs is subscribed, gives discovery a second to finish, and resumes
-it over ``~/pause``. The player then ends by itself at the end of the bag.
+it over ``~/pause`` with ``hyperarm call``, as a user without ros2cli would. The player then
+ends by itself at the end of the bag.
 """
 
 from contextlib import contextmanager
@@ -17,11 +18,11 @@ import sys
 from typing import Callable, Iterator
 
 from ros_harness import logged_process, Probe, ros_env
-from std_srvs.srv import SetBool
 
 PLAYER = 'hyperarm_player'
 PLAY = [sys.executable, '-m', 'hyperarm_control.ros.play_command']
 """``hyperarm play``, before the CLI names it: the same parser and the same run."""
+CLI = [sys.executable, '-m', 'hyperarm_control.cli']
 
 
 @contextmanager
@@ -42,12 +43,11 @@ def resume(p: Probe, proc: subprocess.Popen, ready: Callable[[], bool]) -> str:
     p.spin_until(lambda: ready() or proc.poll() is not None, 120, 'the readers to follow')
     assert proc.poll() is None, 'the player ended while paused'
     p.spin_for(1.0)  # the readers' discovery of the player, which the graph does not show
-    client = p.node.create_client(SetBool, f'/{PLAYER}/pause')
-    assert client.wait_for_service(timeout_sec=60)
-    future = client.call_async(SetBool.Request(data=False))
-    p.spin_until(future.done, 60, 'the pause service')
-    assert future.result().success
-    return future.result().message
+    domain = p.node.context.get_domain_id()
+    call = subprocess.run(CLI + ['call', f'/{PLAYER}/pause', 'false', '--timeout', '60'],
+                          env=ros_env(domain), capture_output=True, text=True, timeout=120)
+    assert call.returncode == 0 and call.stderr == '', call.stderr
+    return call.stdout
 
 
 def replayed(proc: subprocess.Popen, timeout: float = 300) -> int:

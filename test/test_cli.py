@@ -304,6 +304,7 @@ BAD_INPUTS = [
     (['param', 'frobnicate', '/hyperarm_controller'], 'frobnicate'),
     (['param', 'get', '/hyperarm_controller', 'k1', '--timeout', '0'], '--timeout'),
     (['demo', '--allow-set'], '--allow-set: needs --view'),
+    (['call', '/hyperarm_sim/reset', '--timeout', '0'], '--timeout'),
 ]
 
 

@@ -9,7 +9,8 @@ import subprocess
 import sys
 
 from hyperarm_control.cli import main
-from hyperarm_control.ros.param_command import ParamCommandError, shown, typed_value
+from hyperarm_control.ros.cli_session import CommandError
+from hyperarm_control.ros.param_command import shown, typed_value
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -62,15 +63,20 @@ def graph():
         yield g
 
 
-def param(graph, capsys, monkeypatch, *argv: str) -> tuple[int, str, str]:
-    """Run ``hyperarm param ARGV`` in this process, on the nodes' domain."""
+def param_like(graph, capsys, monkeypatch, command: str, *argv: str) -> tuple[int, str, str]:
+    """Run ``hyperarm COMMAND ARGV`` in this process, on the nodes' domain."""
     for key, value in ros_env(graph.domain).items():
         if key.startswith('ROS_'):
             monkeypatch.setenv(key, value)
     monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
-    code = main(['param', *argv])
+    code = main([command, *argv])
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def param(graph, capsys, monkeypatch, *argv: str) -> tuple[int, str, str]:
+    """Run ``hyperarm param ARGV`` in this process, on the nodes' domain."""
+    return param_like(graph, capsys, monkeypatch, 'param', *argv)
 
 
 def test_list_get_and_describe(graph, capsys, monkeypatch):
@@ -133,6 +139,27 @@ def test_an_unknown_node_or_parameter_is_one_line_and_exit_1(graph, capsys, monk
     assert f'no node /hyperarm_sim answered within 2 s on ROS_DOMAIN_ID {graph.domain}' in err
 
 
+def call(graph, capsys, monkeypatch, *argv: str) -> tuple[int, str, str]:
+    """Run ``hyperarm call ARGV`` in this process, on the nodes' domain."""
+    return param_like(graph, capsys, monkeypatch, 'call', *argv)
+
+
+def test_call_resets_the_simulator_and_says_why_it_cannot_call_others(
+        graph, capsys, monkeypatch):
+    code, out, err = call(graph, capsys, monkeypatch, 'hyperarm_sim/reset', '--namespace',
+                          '/arm1')
+    assert (code, err) == (0, '') and out.startswith('/arm1/hyperarm_sim/reset: reset to ')
+    code, out, err = call(graph, capsys, monkeypatch, '/arm1/hyperarm_sim/reset', 'true')
+    assert (code, out) == (2, '') and 'a std_srvs/srv/Trigger takes no value' in err
+    code, _, err = call(graph, capsys, monkeypatch, '/arm1/hyperarm_sim/get_parameters')
+    assert code == 2 and 'rcl_interfaces/srv/GetParameters; hyperarm call knows only' in err
+    code, out, err = call(graph, capsys, monkeypatch, '/hyperarm_player/pause', 'false',
+                          '--timeout', '1')
+    assert (code, out) == (1, '') and len(err.splitlines()) == 1
+    assert 'no service /hyperarm_player/pause within 1 s' in err
+    assert '/arm1/hyperarm_sim/reset' in err  # what it saw instead
+
+
 def test_the_console_script_exits_non_zero_without_a_traceback(graph):
     exe = shutil.which('hyperarm', path=str(Path(sys.executable).parent))
     proc = subprocess.run([exe, 'param', 'set', '/hyperarm_controller', 'k2', '-1'],
@@ -167,6 +194,6 @@ def test_value_is_yaml_typed_against_the_declared_type(text, declared, sent, val
 
 @pytest.mark.parametrize('text', ['9223372036854775808', f'[1, {2**70}]', '[1, a]'])
 def test_a_value_no_parameter_can_hold_is_bad_input(text):
-    with pytest.raises(ParamCommandError) as err:
+    with pytest.raises(CommandError) as err:
         typed_value(text, T.PARAMETER_INTEGER_ARRAY)
     assert err.value.status == 2 and 'is no ROS parameter value' in str(err.value)

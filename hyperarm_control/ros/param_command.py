@@ -21,20 +21,18 @@ Any other mismatch is sent as YAML reads it, and the node's refusal is printed.
 
 import math
 import os
-import sys
 
+from hyperarm_control.ros.cli_session import command_context, CommandError, run_command
 from hyperarm_sim.config.params import FIELDS, YAML_ERRORS
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue
-import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import NameValidationException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.signals import SignalHandlerOptions
 import yaml
 
 TYPE_NAMES = {
@@ -46,19 +44,9 @@ TYPE_NAMES = {
     ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
     ParameterType.PARAMETER_STRING_ARRAY: 'string array'}
 """A parameter type as ``ros2 param describe`` names it."""
-MAX_DOMAIN_ID = 232
-"""The largest ROS_DOMAIN_ID whose DDS ports fit in 16 bits (ROS 2's domain ID docs)."""
 ARRAY_TYPES = (ParameterType.PARAMETER_BYTE_ARRAY, ParameterType.PARAMETER_BOOL_ARRAY,
                ParameterType.PARAMETER_INTEGER_ARRAY, ParameterType.PARAMETER_DOUBLE_ARRAY,
                ParameterType.PARAMETER_STRING_ARRAY)
-
-
-class ParamCommandError(Exception):
-    """One line for the user, and the exit status: 2 for bad input, 1 for the node's answer."""
-
-    def __init__(self, message: str, status: int = 1) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 def _integer(value) -> bool:
@@ -91,9 +79,9 @@ def typed_value(text: str, declared: int) -> ParameterValue:
         return Parameter('value', value=value).get_parameter_value()
     except (AssertionError, OverflowError, TypeError, ValueError):
         brief = text if len(text) <= 40 else f'{text[:37]}...'
-        raise ParamCommandError(f'VALUE {brief!r} is no ROS parameter value (a bool, a '
-                                '64-bit integer, a double, a string, or a list of one of '
-                                'them)', 2) from None
+        raise CommandError(f'VALUE {brief!r} is no ROS parameter value (a bool, a '
+                           '64-bit integer, a double, a string, or a list of one of '
+                           'them)', 2) from None
 
 
 def shown(value: ParameterValue) -> str:
@@ -136,18 +124,18 @@ class _Session:
                              context=context, start_parameter_services=False,
                              enable_rosout=False)
         except NameValidationException as err:
-            raise ParamCommandError(f'--namespace {namespace!r} is not a valid ROS namespace '
-                                    f'({str(err).splitlines()[0]})', 2) from None
+            raise CommandError(f'--namespace {namespace!r} is not a valid ROS namespace '
+                               f'({str(err).splitlines()[0]})', 2) from None
         if target.startswith('~'):
             self.node.destroy_node()
-            raise ParamCommandError(f'NODE {target!r} is a private name, which would name '
-                                    "this command's own node: give the node by its name", 2)
+            raise CommandError(f'NODE {target!r} is a private name, which would name '
+                               "this command's own node: give the node by its name", 2)
         try:
             self.client = AsyncParameterClient(self.node, target)
         except NameValidationException as err:
             self.node.destroy_node()
-            raise ParamCommandError(f'NODE {target!r} is not a valid node name '
-                                    f'({str(err).splitlines()[0]})', 2) from None
+            raise CommandError(f'NODE {target!r} is not a valid node name '
+                               f'({str(err).splitlines()[0]})', 2) from None
         base = self.node.get_namespace().rstrip('/')
         self.name = target if target.startswith('/') else f'{base}/{target}'
         self.executor = SingleThreadedExecutor(context=context)
@@ -162,26 +150,26 @@ class _Session:
                       if n != self.node.get_name())
         domain = self.node.context.get_domain_id()
         if self.name in seen:
-            raise ParamCommandError(f'{self.name} is running but offered no parameter '
-                                    f'services within {self.timeout:g} s')
+            raise CommandError(f'{self.name} is running but offered no parameter '
+                               f'services within {self.timeout:g} s')
         others = ', '.join(seen[:8]) + (', ...' if len(seen) > 8 else '') if seen else 'none'
-        raise ParamCommandError(f'no node {self.name} answered within {self.timeout:g} s on '
-                                f'ROS_DOMAIN_ID {domain} (nodes seen: {others})')
+        raise CommandError(f'no node {self.name} answered within {self.timeout:g} s on '
+                           f'ROS_DOMAIN_ID {domain} (nodes seen: {others})')
 
     def answer(self, future, what: str):
         """Return the result of a service call, or an error if it did not come in time."""
         self.executor.spin_until_future_complete(future, timeout_sec=self.timeout)
         if not future.done():
-            raise ParamCommandError(f'{self.name} did not answer {what} within '
-                                    f'{self.timeout:g} s')
+            raise CommandError(f'{self.name} did not answer {what} within '
+                               f'{self.timeout:g} s')
         return future.result()
 
     def descriptor(self, name: str) -> ParameterDescriptor:
         """Return the node's descriptor of ``name``, or an error if it has no such parameter."""
         found = self.answer(self.client.describe_parameters([name]), 'describe').descriptors
         if not found:
-            raise ParamCommandError(f'{self.name} has no parameter {name!r} '
-                                    f'(hyperarm param list {self.name} names them)')
+            raise CommandError(f'{self.name} has no parameter {name!r} '
+                               f'(hyperarm param list {self.name} names them)')
         return found[0]
 
     def close(self) -> None:
@@ -201,14 +189,14 @@ def _run(session: _Session, args) -> list[str]:
         values = session.answer(session.client.get_parameters([args.name]), 'get').values
         if not values:
             session.descriptor(args.name)  # names the missing parameter
-            raise ParamCommandError(f'{session.name} gave no value of {args.name}')
+            raise CommandError(f'{session.name} gave no value of {args.name}')
         return [shown(values[0])]
     # The value's type, not the descriptor's: rclpy writes a refused set's type into the
     # descriptor of a dynamically typed parameter (describe then says string beside 25.0).
     types = session.answer(session.client.get_parameter_types([args.name]), 'types').types
     if not types:
         session.descriptor(args.name)  # names the missing parameter
-        raise ParamCommandError(f'{session.name} gave no type of {args.name}')
+        raise CommandError(f'{session.name} gave no type of {args.name}')
     declared = types[0]
     field = FIELDS.get(args.name) if session.name.rpartition('/')[2] in (
         CONTROLLER_NODE, SIM_NODE) else None  # another node's parameter keeps its own type
@@ -218,36 +206,18 @@ def _run(session: _Session, args) -> list[str]:
     result = session.answer(session.client.set_parameters(
         [ParameterMsg(name=args.name, value=value)]), 'set').results[0]
     if not result.successful:
-        raise ParamCommandError(f'{session.name} refused {args.name} = {shown(value)}: '
-                                f'{result.reason or "no reason given"}')
+        raise CommandError(f'{session.name} refused {args.name} = {shown(value)}: '
+                           f'{result.reason or "no reason given"}')
     return [f'{session.name}: {args.name} = {shown(value)} ({TYPE_NAMES[value.type]})']
 
 
 def run(args) -> int:
     """Run ``hyperarm param VERB NODE [NAME [VALUE]]``; return the exit status."""
-    context = Context()
-    session = None
-    try:
-        try:
-            # No signal handler: Ctrl-C is a KeyboardInterrupt, as in the rest of the CLI.
-            rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-            if context.get_domain_id() > MAX_DOMAIN_ID:  # Fast DDS would end the process
-                raise ParamCommandError(f'ROS_DOMAIN_ID {context.get_domain_id()} is beyond '
-                                        f'{MAX_DOMAIN_ID}, the largest DDS maps to ports', 2)
+    def body() -> list[str]:
+        with command_context() as context:
             session = _Session(context, args.node, args.namespace, args.timeout)
-        except RuntimeError as err:  # rclpy's RCLError: ROS_DOMAIN_ID=abc, no DDS participant
-            raise ParamCommandError(f'cannot start ROS here: {str(err).splitlines()[0]}',
-                                    2) from None
-        lines = _run(session, args)
-    except ParamCommandError as err:
-        print(f'hyperarm param: error: {err}', file=sys.stderr)
-        return err.status
-    except KeyboardInterrupt:
-        print('hyperarm param: interrupted', file=sys.stderr)
-        return 130
-    finally:
-        if session is not None:
-            session.close()
-        rclpy.try_shutdown(context=context)
-    print('\n'.join(lines))
-    return 0
+            try:
+                return _run(session, args)
+            finally:
+                session.close()
+    return run_command('hyperarm param', body)

@@ -18,6 +18,7 @@ Republish the messages of a bag (a directory with metadata.yaml, or an .mcap fil
 topics, with the QoS their writers offered, in log-time order and at their recorded timing.
 A bag that records /clock (a lockstep run) has its own clock replayed; otherwise a clock taken
 from log time is published on /clock at 40 Hz. Pause and resume over the node's service:
+  hyperarm call /hyperarm_player/pause false     (true pauses)
   ros2 service call /hyperarm_player/pause std_srvs/srv/SetBool "{data: false}"
 A bag that cannot be replayed whole (not ros2 MCAP, not cdr, a type not installed here or of
 another version) is refused with one line and exit status 2."""
@@ -41,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--loop', action='store_true',
                         help='play again from the first message at the end, until Ctrl-C')
     parser.add_argument('--start-paused', action='store_true',
-                        help='publish nothing until ~/pause is called with data false')
+                        help='publish nothing until ~/pause is called with data false '
+                        '(hyperarm call /hyperarm_player/pause false)')
     parser.add_argument('--topic', dest='topics', action='append', metavar='TOPIC',
                         help='replay only this topic (repeatable; default: every topic)')
 

@@ -86,7 +86,7 @@ class PlayerNode(Node):
         self.get_logger().info(
             f'playing {len(classes)} topics of {self.bag.path} at rate {rate:g}'
             f'{", looped" if loop else ""}, with {clock}'
-            + (f'; paused: call {self.get_fully_qualified_name()}/pause with data false'
+            + (f'; paused: hyperarm call {self.get_fully_qualified_name()}/pause false'
                if paused else ''))
         self._thread = threading.Thread(target=self._play, name='hyperarm_player')
         self._thread.start()

@@ -19,6 +19,23 @@ MAX_AXIS = 4096
 """Most gains along one axis of a gain map."""
 MAX_SAMPLES = 100_000
 """Most seeded samples of an uncertainty box."""
+SETTLING_GRID = 16
+"""Simulated points per axis of a gain map at most (every ceil(N / 16)-th gain)."""
+GAIN_SPAN = (0.01, 10.0)
+"""Default bounds of each gain in a search, as multiples of the preset's: (0, 10x] in effect."""
+SEARCH_NODES = 51
+"""Grid of a gain search; the result is verified on the preset's own grid."""
+DEFAULT_SAMPLES = 32
+"""Seeded uniform samples evaluated beside the corners."""
+
+ALIASES: dict[str, str] = {
+    'c': 'arm.elastic',
+    'EI': 'arm.bending_stiffness',
+    'b': 'arm.damping',
+    'rho_g': 'arm.rho_g',
+    'I_rho': 'arm.inertia_density',
+}
+"""Short names of the constants that may be uncertain, and their dotted parameter names."""
 
 
 def number(text: str, what: str = 'a number') -> float:

@@ -33,6 +33,7 @@ from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.sampled_data import one_period_spectrum
 from hyperarm_control.law.stability import rest_point
+from hyperarm_control.study.arguments import SETTLING_GRID
 from hyperarm_control.study.loop_spectrum import (abscissa_grid, AbscissaGrid,
                                                   closed_loop_abscissa, finite_or_none, law_for)
 from hyperarm_sim.errors import ParameterError
@@ -40,8 +41,6 @@ from hyperarm_sim.physics.simulate import simulate
 import numpy as np
 from tqdm import tqdm
 
-SETTLING_GRID = 16
-"""Simulated points per axis at most (the sub-grid takes every ceil(N / 16)-th gain)."""
 SETTLING_BAND = 0.02
 """The settling band, relative to e's largest excursion from its final value (metrics)."""
 SETTLING_SPANS = 2.0

@@ -67,17 +67,16 @@ class _Specs(argparse.Action):
 
 def add_uncertainty_arguments(parser: argparse.ArgumentParser, required: bool = False) -> None:
     """Add --uncertainty, --samples, --seed and --refine to ``parser``."""
-    from hyperarm_control.study.uncertainty import ALIASES, DEFAULT_SAMPLES
-    names = ', '.join(f'{alias} ({dotted})' for alias, dotted in ALIASES.items())
+    names = ', '.join(f'{alias} ({dotted})' for alias, dotted in arguments.ALIASES.items())
     parser.add_argument('--uncertainty', nargs='+', type=uncertainty_spec, action=_Specs,
                         required=required, metavar='SPEC', default=None,
                         help='uncertain plant constants, each NAME=P%% (nominal +- P %%) or '
                         f'NAME=LO:HI; NAME is one of {names}. The law keeps the nominal '
                         'arm.* constants')
     parser.add_argument('--samples', type=arguments.count(0, arguments.MAX_SAMPLES),
-                        default=DEFAULT_SAMPLES, metavar='N',
+                        default=arguments.DEFAULT_SAMPLES, metavar='N',
                         help="seeded uniform samples evaluated beside the box's corners "
-                        f'(default: {DEFAULT_SAMPLES})')
+                        f'(default: {arguments.DEFAULT_SAMPLES})')
     parser.add_argument('--seed', type=arguments.count(0, 2**32 - 1), default=0, metavar='S',
                         help='seed of the samples, numpy default_rng (default: 0)')
     parser.add_argument('--refine', action='store_true',
@@ -205,7 +204,6 @@ def uncertainty_lines(report: dict) -> list[str]:
 
 def add_parser(commands, add_params) -> None:
     """Add ``tune`` to ``commands``; ``add_params`` adds PARAMS, --set and --json."""
-    from hyperarm_control.study.tuning import GAIN_SPAN, SEARCH_NODES
     tune = commands.add_parser(
         'tune', help='gains (k1, k2) with the largest worst-case decay rate over an uncertain '
         'arm',
@@ -219,7 +217,7 @@ def add_parser(commands, add_params) -> None:
         'between its points (docs/ROBUSTNESS.md).')
     add_params(tune)
     add_uncertainty_arguments(tune, required=True)
-    low, high = GAIN_SPAN
+    low, high = arguments.GAIN_SPAN
     tune.add_argument('--k1', type=_gain_range('k1'), metavar='LO:HI',
                       help=f'search bounds of k1, 0 < LO <= HI (default: {low:g} to {high:g} '
                       "times the preset's k1; LO = HI fixes it)")
@@ -237,10 +235,10 @@ def add_parser(commands, add_params) -> None:
                            const='simulator',
                            help='the same as --sampled simulator: the loop of the simulator '
                            "at its grid and dt, not the arm's (use --sampled arm for that)")
-    tune.add_argument('--search-nodes', type=arguments.count(5, 10_001), default=SEARCH_NODES,
-                      metavar='N',
-                      help=f"grid of the search (default: {SEARCH_NODES}, or the preset's if "
-                      "coarser); the result is verified on the preset's grid")
+    tune.add_argument('--search-nodes', type=arguments.count(5, 10_001),
+                      default=arguments.SEARCH_NODES, metavar='N',
+                      help=f'grid of the search (default: {arguments.SEARCH_NODES}, or the '
+                      "preset's if coarser); the result is verified on the preset's grid")
 
 
 def _tune_lines(preset, data: dict) -> list[str]:

@@ -51,7 +51,6 @@ def add_parser(commands, add_params) -> None:
 
     ``add_params(parser)`` adds PARAMS, the repeatable --set NAME=VALUE and --json.
     """
-    from hyperarm_control.study.gain_map import SETTLING_GRID
     sweep = commands.add_parser('sweep', help='gain map: stability over the (k1, k2) plane',
                                 description=DESCRIPTION)
     add_params(sweep)
@@ -63,21 +62,22 @@ def add_parser(commands, add_params) -> None:
                        help='write the heat map (and the settling panel) to this PNG')
     sweep.add_argument('--no-settling', dest='settling', action='store_false',
                        help='skip the settling-time simulations')
-    sweep.add_argument('--settling-grid', type=_positive_int, default=SETTLING_GRID,
+    sweep.add_argument('--settling-grid', type=_positive_int, default=arguments.SETTLING_GRID,
                        metavar='N', help='simulate at most N gains per axis, every '
-                       f'ceil(points / N)-th (default: {SETTLING_GRID})')
+                       f'ceil(points / N)-th (default: {arguments.SETTLING_GRID})')
     sweep.add_argument('--as-simulated', dest='sampled_grid', type=_positive_int, nargs='?',
-                       const=SETTLING_GRID, metavar='N',
+                       const=arguments.SETTLING_GRID, metavar='N',
                        help='also map the loop as the simulator runs it (one control period '
                        'of its stepper at its own grid and dt, the law held), on at most N '
-                       f'gains per axis (default N: {SETTLING_GRID}); drawn as its abscissa = 0 '
-                       'edge. It speaks for the simulator, not the arm: see --sampled-arm')
+                       f'gains per axis (default N: {arguments.SETTLING_GRID}); drawn as its '
+                       'abscissa = 0 edge. It speaks for the simulator, not the arm: see '
+                       '--sampled-arm')
     sweep.add_argument('--sampled-arm', dest='arm_grid', type=_positive_int, nargs='?',
-                       const=SETTLING_GRID, metavar='N',
+                       const=arguments.SETTLING_GRID, metavar='N',
                        help="also map the arm's own sampled-data loop (the law held for each "
                        'control period, exact hold on the converged modal model), on at most '
-                       f'N gains per axis (default N: {SETTLING_GRID}); a pair whose refinement '
-                       'does not converge clear of 0 gets no verdict')
+                       f'N gains per axis (default N: {arguments.SETTLING_GRID}); a pair whose '
+                       'refinement does not converge clear of 0 gets no verdict')
     sweep.add_argument('--method', choices=('auto', 'full'), default='auto',
                        help="'full' takes eigvals at every pair, the reference "
                        '(default: auto, the exact fast path)')

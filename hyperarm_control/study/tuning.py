@@ -34,9 +34,9 @@ from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.sampled_arm import SEARCH_LEVELS
 from hyperarm_control.law.stability import error_dynamics
-from hyperarm_control.study.arguments import MAGNITUDE
-from hyperarm_control.study.uncertainty import (DEFAULT_SAMPLES, PlantFamily, UncertaintyBox,
-                                                worst_case, WorstCase)
+from hyperarm_control.study.arguments import (DEFAULT_SAMPLES, GAIN_SPAN, MAGNITUDE,
+                                              SEARCH_NODES)
+from hyperarm_control.study.uncertainty import PlantFamily, UncertaintyBox, worst_case, WorstCase
 from hyperarm_sim.config.settings import PDGains
 from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.model import ArmModel
@@ -44,11 +44,6 @@ from hyperarm_sim.physics.stepper import VerletStepper
 import numpy as np
 from scipy import optimize
 
-GAIN_SPAN = (0.01, 10.0)
-"""Default bounds of each gain, as multiples of the preset's: (0, 10x] in effect."""
-
-SEARCH_NODES = 51
-"""Grid of the search; the result is verified on the preset's own grid."""
 
 GRID_SIZE = 7
 """Gains per axis of the coarse grid (log-spaced over the bounds)."""

@@ -27,7 +27,7 @@ from hyperarm_control.law.output import OutputFunctional
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import rest_point
-from hyperarm_control.study.arguments import MAGNITUDE
+from hyperarm_control.study.arguments import ALIASES, DEFAULT_SAMPLES, MAGNITUDE
 from hyperarm_control.study.loop_spectrum import closed_loop_abscissa
 from hyperarm_sim.config.typed import checked, parameters
 from hyperarm_sim.errors import ParameterError
@@ -37,14 +37,6 @@ from hyperarm_sim.physics.model import ArmModel
 import numpy as np
 from scipy import optimize
 
-ALIASES: dict[str, str] = {
-    'c': 'arm.elastic',
-    'EI': 'arm.bending_stiffness',
-    'b': 'arm.damping',
-    'rho_g': 'arm.rho_g',
-    'I_rho': 'arm.inertia_density',
-}
-"""Short names of the constants that may be uncertain, and their dotted parameter names."""
 
 ALIAS_OF: dict[str, str] = {dotted: alias for alias, dotted in ALIASES.items()}
 
@@ -54,8 +46,6 @@ FIXED_REASONS: dict[str, str] = {
     'arm.gravity_model': 'cannot be uncertain: it is a choice of model, not a constant',
 }
 
-DEFAULT_SAMPLES = 32
-"""Seeded uniform samples evaluated beside the corners."""
 
 REFINE_EVALUATIONS = 40
 """Spectra the optional local refinement of the worst point may take (Nelder-Mead)."""
