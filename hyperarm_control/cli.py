@@ -380,7 +380,6 @@ def _demo(args) -> int:
     # `kill -INT` would leave the nodes running.
     for each in (signal.SIGINT, signal.SIGTERM):
         signal.signal(each, _interrupt)
-    from hyperarm_control.records import figures
     from hyperarm_control.ros.demo import DemoError, run_demo
     from hyperarm_control.law.presets import Preset
     preset = Preset.load(args.preset)
@@ -396,29 +395,7 @@ def _demo(args) -> int:
     except DemoError as err:
         print(f'hyperarm demo: error: {err} (logs in {args.out})', file=sys.stderr)
         return 1
-    series = np.load(args.out / 'tracking.npz')
-    written = ['logs', 'tracking.npz']
-    if series['t'].size:
-        from hyperarm_control.law.stability import certify
-        from hyperarm_control.records.rest_point import run_rest_point
-        rest = run_rest_point(preset, certify(preset.model, preset.law), ())
-        written.append(figures.error_plot(args.out / 'error.png', series['t'], series['e'],
-                                          None if rest is None else rest.e,
-                                          f'e(t) over DDS, {summary["mode"]}',
-                                          caption=figures.run_caption(preset)).name)
-    from hyperarm_control.records.analyze import (analyze_bag, offline_overlay_figure,
-                                                  recorded_run_figures, save_all)
-    drawn = {}
-    dds, source = (series['t'], series['e']), '/hyperarm/tracking, every tracking_every-th state'
-    if summary['bag']:
-        # run_demo keeps only the summary of its analysis; the figures need the series.
-        metrics, _ = analyze_bag(args.out)
-        drawn = recorded_run_figures(metrics, args.out.name)
-        dds, source = (metrics['_series']['t'], metrics['_series']['e']), 'the bag, every state'
-    if dds[0].size > 1:
-        drawn['error_offline_vs_dds.png'] = offline_overlay_figure(
-            preset, dds, summary['mode'] == 'lockstep', source)
-    written += [path.name for path in save_all(drawn, args.out)]
+    written = ['logs', 'tracking.npz', *summary['figures']]
     if args.json:
         print(json.dumps(summary))
         return 0

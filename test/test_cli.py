@@ -308,6 +308,20 @@ BAD_INPUTS = [
 ]
 
 
+@pytest.mark.parametrize('argv', [['param', 'list', '/hyperarm_sim', '--timeout', '1'],
+                                  ['call', '/hyperarm_sim/reset', '--timeout', '1']])
+def test_a_middleware_that_cannot_start_is_one_line_and_exit_2(
+        capsys, monkeypatch, tmp_path, argv):
+    # Enforced security with an empty keystore: rcl starts, the node's DDS participant not.
+    (tmp_path / 'enclaves').mkdir()
+    for name, value in (('ROS_SECURITY_ENABLE', 'true'), ('ROS_SECURITY_STRATEGY', 'Enforce'),
+                        ('ROS_SECURITY_KEYSTORE', str(tmp_path))):
+        monkeypatch.setenv(name, value)
+    code, out, err = run_cli(capsys, *argv)
+    assert (code, out) == (2, '') and len(err.strip().splitlines()) == 1
+    assert 'cannot start ROS here' in err and 'Traceback' not in err
+
+
 @pytest.mark.parametrize('argv, named', BAD_INPUTS)
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, named):
     code, out, err = run_cli(capsys, *argv)

@@ -87,7 +87,8 @@ def test_offers_before_a_start_on_the_first_answer_are_not_lost_even_answered_la
     stats.published(30, 30)  # the run's first state
     stats.answered(25, 200)  # an offer still in flight; the controller skipped 4 to 24
     stats.answered(30, 300)
-    assert stats.lost == 0 and stats.answered_count == 3
+    assert stats.lost == 0 and stats.answered_count == 1  # the offers' answers do not count
+    assert stats.percentiles_ms(50) == [0.5 * BIN_NS * 1e-6]  # state 30's 270 ns alone
     for k in range(31, 34):
         stats.published(k, k)
     stats.answered(33, 400)  # now a state of the run goes unanswered: lost

@@ -13,7 +13,9 @@ import subprocess
 import sys
 import time
 
+from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.analyze import analyze_bag
 from hyperarm_control.records.bag_reader import (COMMAND_TOPIC, MOMENT_TOPIC, read_bag,
                                                  STATE_TOPIC)
 from hyperarm_control.ros.demo import LIVE_ONLY, Observed, summarise
@@ -80,6 +82,15 @@ def test_demo_is_lockstep_with_gravity_by_default_and_recorded_from_the_first_st
     for topic in (STATE_TOPIC, COMMAND_TOPIC, MOMENT_TOPIC):  # all from the first state
         assert bag.stamped(topic).stamp_ns[0] == 0, topic
     assert len(bag.stamped(STATE_TOPIC)) == len(bag.stamped(COMMAND_TOPIC)) == 2001
+    assert set(summary['figures']) == {'error.png', 'shape_error.png', 'answer_latency.png',
+                                       'backbone.png', 'error_offline_vs_dds.png'}
+    assert all((tmp_path / name).read_bytes().startswith(b'\x89PNG')
+               for name in summary['figures'])
+    # What error_offline_vs_dds.png shows: in lockstep the DDS loop is the offline one.
+    series = analyze_bag(tmp_path)[0]['_series']
+    offline = run_closed_loop(Preset.load('gravity'), 2.0, progress=False).result
+    np.testing.assert_allclose(series['t'], offline.t, rtol=0, atol=1e-9)  # stamps in ns
+    assert np.abs(series['e'] - offline.e).max() < 1e-12
 
 
 def test_lockstep_reruns_print_the_same_digits_as_analyze_of_their_bag(two_runs):

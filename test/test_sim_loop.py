@@ -358,7 +358,7 @@ def test_offers_the_controller_skipped_or_answered_after_the_start_are_not_lost(
     for sent in rig.node.states[31:]:
         rig.command(0.0, sent.stamp_ns)
     values = rig.diagnostics()[2]
-    assert values['lost_commands'] == '0' and values['answered_commands'] == '5'
+    assert values['lost_commands'] == '0' and values['answered_commands'] == '3'
     rig.run_until(rig.now + 3 * rig.period)
     rig.command(0.0, rig.node.states[-1].stamp_ns)  # two of the run's states unanswered
     assert rig.diagnostics()[2]['lost_commands'] == '2'

@@ -7,6 +7,7 @@ from typing import Any
 
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.law.stability import certify
 from hyperarm_control.records import figures
 from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
 from hyperarm_control.records.bag_writer import DROPPED_REPEATS
@@ -166,18 +167,51 @@ def recorded_run_figures(metrics: dict[str, Any], label: str) -> dict[str, Figur
 
 
 def offline_overlay_figure(preset, dds: tuple[np.ndarray, np.ndarray], lockstep: bool,
-                           source: str) -> Figure:
+                           source: str, changes=()) -> Figure:
     """
     Return e(t) over DDS beside the offline closed loop of ``preset``, as simulate runs it.
 
     The offline run lasts as long as the DDS series ``dds`` = (t, e) spans; ``source`` says
-    where that series comes from.
+    where that series comes from, and ``changes`` (a run's ParameterChange list) are marked.
     """
     t, e = dds
     offline = run_closed_loop(preset, float(t[-1]), progress=False).result
     return figures.offline_dds_figure(
         (t, e), (offline.t, offline.e), f'e(t) offline and over DDS, {Path(preset.source).stem}',
-        lockstep=lockstep, source=source, caption=figures.run_caption(preset))
+        lockstep=lockstep, source=source, changes=_marks(changes),
+        caption=figures.run_caption(preset))
+
+
+TRACKING_SOURCE = '/hyperarm/tracking, every tracking_every-th state'
+
+
+def demo_figures(out: Path, preset, tracking: tuple[np.ndarray, np.ndarray], lockstep: bool,
+                 metrics: dict[str, Any] | None = None) -> list[Path]:
+    """
+    Write a demo's figures into ``out``; return their paths.
+
+    error.png from the ``tracking`` series (t, e) it saw live; with a recorded run's
+    ``metrics`` (:func:`analyze_bag`'s) those of :func:`recorded_run_figures`; and
+    error_offline_vs_dds.png, from every state of the bag if there is one.
+    """
+    t, e = tracking
+    drawn: dict[str, Figure] = {}
+    if t.size:
+        rest = run_rest_point(preset, certify(preset.model, preset.law), ())
+        drawn['error.png'] = figures.error_figure(
+            t, e, None if rest is None else rest.e,
+            f'e(t) over DDS, {"lockstep" if lockstep else "free run"}',
+            caption=figures.run_caption(preset))
+    dds, source, changes = (t, e), TRACKING_SOURCE, ()
+    if metrics is not None:
+        drawn.update(recorded_run_figures(metrics, out.name))
+        series = metrics['_series']
+        dds, source, changes = (series['t'], series['e']), 'the bag, every state', \
+            series['changes']
+    if dds[0].size > 1:
+        drawn['error_offline_vs_dds.png'] = offline_overlay_figure(preset, dds, lockstep,
+                                                                   source, changes)
+    return save_all(drawn, out)
 
 
 def save_all(drawn: dict[str, Figure], out: Path) -> list[Path]:

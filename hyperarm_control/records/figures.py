@@ -552,7 +552,8 @@ GAP_SPACINGS = 10
 
 def offline_dds_figure(dds: tuple[np.ndarray, np.ndarray],
                        offline: tuple[np.ndarray, np.ndarray], title: str = '', *,
-                       lockstep: bool, source: str, caption: str = '') -> Figure:
+                       lockstep: bool, source: str, changes: list[tuple[float, str]] = (),
+                       caption: str = '') -> Figure:
     """
     Overlay e(t) of the loop over DDS and of the offline closed loop of the same preset.
 
@@ -560,7 +561,9 @@ def offline_dds_figure(dds: tuple[np.ndarray, np.ndarray],
     The lower panel is e_DDS - e_offline at the DDS samples (the offline e interpolated):
     in lockstep the simulator steps only on each answer, as the offline loop does, so the two
     differ by rounding; in free run the simulator steps on its clock under the latest command, so
-    late and lost commands, and the wall-clock stamps, make them differ.
+    late and lost commands, and the wall-clock stamps, make them differ. ``changes`` are the
+    live parameter changes, (t, what): the offline loop keeps the preset's law, so from the
+    first of them the two part for that reason alone, and the figure marks and says so.
     """
     (t_dds, e_dds), (t_off, e_off) = (tuple(np.asarray(a, dtype=float) for a in pair)
                                       for pair in (dds, offline))
@@ -589,6 +592,13 @@ def offline_dds_figure(dds: tuple[np.ndarray, np.ndarray],
     apart.axhline(0.0, color='0.5', lw=0.8)
     notes = [f'{gaps.size} gap(s) between DDS states longer than {GAP_SPACINGS} sample '
              f'spacings ({spacing[gaps].sum():.3g} s in all), left blank'] if gaps.size else []
+    for t_change, _ in changes:
+        for ax in (whole, apart):
+            ax.axvline(t_change, color='0.3', ls=':', lw=1.0)
+    if changes:
+        notes.insert(0, f'live changes (dotted) from t = {changes[0][0]:.3g} s: '
+                     + ', '.join(what for _, what in changes)
+                     + "; the offline loop keeps the preset's law, so the two part there")
     text = '; '.join(notes + ([caption] if caption else []))
     return _finish(fig, apart, 't [s]', 'difference [rad m]',
                    'lockstep: the simulator waits for each answer, as the offline loop does'
@@ -630,13 +640,3 @@ def compare_plot(path: Path, *args, **kwargs) -> Path:
 def shape_error_plot(path: Path, *args, **kwargs) -> Path:
     """Write :func:`shape_error_figure` to ``path``; return the path."""
     return save(shape_error_figure(*args, **kwargs), path)
-
-
-def latency_plot(path: Path, *args, **kwargs) -> Path:
-    """Write :func:`latency_figure` to ``path``; return the path."""
-    return save(latency_figure(*args, **kwargs), path)
-
-
-def offline_dds_plot(path: Path, *args, **kwargs) -> Path:
-    """Write :func:`offline_dds_figure` to ``path``; return the path."""
-    return save(offline_dds_figure(*args, **kwargs), path)

@@ -14,7 +14,6 @@ Building the parser imports nothing of ROS; ``run`` does.
 
 import argparse
 import math
-import os
 import time
 
 TYPES = ('std_srvs/srv/Trigger', 'std_srvs/srv/SetBool')
@@ -48,7 +47,8 @@ def add_parser(commands) -> argparse.ArgumentParser:
     call.add_argument('--namespace', default='/', metavar='NS',
                       help='namespace a relative SERVICE is in (default: /)')
     call.add_argument('--timeout', type=_timeout, default=10.0, metavar='T',
-                      help='seconds to wait for the service and its answer (default: 10)')
+                      help='seconds to wait for the service and its answer, in all '
+                      '(default: 10)')
     return call
 
 
@@ -66,16 +66,14 @@ def _request(kind, value: str | None):
 
 
 def _call(context, args) -> list[str]:
-    from hyperarm_control.ros.cli_session import CommandError
+    from hyperarm_control.ros.cli_session import command_node, CommandError
     from rclpy.exceptions import NameValidationException
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    try:
-        node = Node(f'hyperarm_call_{os.getpid()}', namespace=args.namespace, context=context,
-                    start_parameter_services=False, enable_rosout=False)
-    except NameValidationException as err:
-        raise CommandError(f'--namespace {args.namespace!r} is not a valid ROS namespace '
-                           f'({str(err).splitlines()[0]})', 2) from None
+    if args.service.startswith('~'):
+        raise CommandError(f'SERVICE {args.service!r} is a private name, which would name a '
+                           "service of this command's own node: give the node's name", 2)
+    deadline = time.monotonic() + args.timeout  # one for the whole command
+    node = command_node(context, 'hyperarm_call', args.namespace)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
@@ -84,11 +82,16 @@ def _call(context, args) -> list[str]:
         except NameValidationException as err:
             raise CommandError(f'SERVICE {args.service!r} is not a valid service name '
                                f'({str(err).splitlines()[0]})', 2) from None
-        kind = _discovered_type(node, executor, name, args.timeout)
+        kind = _discovered_type(node, executor, name, deadline, args.timeout)
         request = _request(kind, args.value)
         client = node.create_client(kind, name)
+        # Seen in the graph is not yet matched: a request sent before would be lost.
+        if not client.wait_for_service(timeout_sec=max(0.0, deadline - time.monotonic())):
+            raise CommandError(f'{name} is in the graph but did not accept this client '
+                               f'within {args.timeout:g} s')
         future = client.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=args.timeout)
+        executor.spin_until_future_complete(
+            future, timeout_sec=max(0.0, deadline - time.monotonic()))
         if not future.done():
             raise CommandError(f'{name} did not answer within {args.timeout:g} s')
         answer = future.result()
@@ -100,11 +103,10 @@ def _call(context, args) -> list[str]:
     return [f'{name}: {answer.message}' if answer.message else f'{name}: done']
 
 
-def _discovered_type(node, executor, name: str, timeout: float):
-    """Wait for ``name`` in the graph; return its service class, or say what is there."""
+def _discovered_type(node, executor, name: str, deadline: float, timeout: float):
+    """Wait until ``deadline`` for ``name`` in the graph; return its service class."""
     from hyperarm_control.ros.cli_session import CommandError
     from std_srvs.srv import SetBool, Trigger
-    deadline = time.monotonic() + timeout
     while True:
         offered = dict(node.get_service_names_and_types())
         if name in offered:

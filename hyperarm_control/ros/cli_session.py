@@ -8,6 +8,7 @@ handlers, so that Ctrl-C is a KeyboardInterrupt as in the rest of the CLI.
 """
 
 from contextlib import contextmanager
+import os
 import sys
 from typing import Iterator
 
@@ -43,6 +44,25 @@ def command_context() -> Iterator[Context]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def command_node(context: Context, prefix: str, namespace: str):
+    """
+    Return this command's node, ``PREFIX_<pid>`` in ``namespace``, or a one-line error.
+
+    Node creation is where the DDS participant comes up, so a middleware that cannot start
+    (security enabled without keys, say) fails here, not in rclpy.init.
+    """
+    from rclpy.exceptions import NameValidationException
+    from rclpy.node import Node
+    try:
+        return Node(f'{prefix}_{os.getpid()}', namespace=namespace, context=context,
+                    start_parameter_services=False, enable_rosout=False)
+    except NameValidationException as err:
+        raise CommandError(f'--namespace {namespace!r} is not a valid ROS namespace '
+                           f'({str(err).splitlines()[0]})', 2) from None
+    except RuntimeError as err:  # rclpy's RCLError
+        raise CommandError(f'cannot start ROS here: {str(err).splitlines()[0]}', 2) from None
 
 
 def run_command(name: str, body) -> int:

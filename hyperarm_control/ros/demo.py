@@ -31,7 +31,8 @@ from typing import Callable, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
-from hyperarm_control.records.analyze import analyze_bag
+from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.analyze import analyze_bag, demo_figures
 from hyperarm_control.records.animation import animate_run
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.run_analysis import AnalysisError, public
@@ -316,15 +317,20 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
     Recorded, the summary is the analysis of the bag (:func:`summarise_bag`), and with
     ``animate`` backbone.gif is drawn from it (the summary's ``animation``); without a
     recorder, what the demo saw live (:func:`summarise`), with a note on stderr of what that
-    cannot give.
+    cannot give. The figures of :func:`~hyperarm_control.records.analyze.demo_figures` go to
+    run_dir too, their names in the summary's ``figures``.
     """
     seen = run_loop(params, duration, lockstep, run_dir, record=record, view_port=view_port,
                     view_allow_set=view_allow_set)
-    np.savez_compressed(run_dir / 'tracking.npz', t=np.asarray(seen.t), e=np.asarray(seen.e),
+    tracking = np.asarray(seen.t), np.asarray(seen.e)
+    np.savez_compressed(run_dir / 'tracking.npz', t=tracking[0], e=tracking[1],
                         tau=np.asarray(seen.tau))
+    preset = Preset.load(str(params))
     if not record:
         print(f'hyperarm demo: {LIVE_ONLY}', file=sys.stderr)
-        return {**summarise(seen, lockstep), 'animation': None}
+        drawn = demo_figures(run_dir, preset, tracking, lockstep)
+        return {**summarise(seen, lockstep), 'animation': None,
+                'figures': [path.name for path in drawn]}
     try:
         metrics, warning = analyze_bag(run_dir)
     except (AnalysisError, BagReadError) as err:
@@ -336,6 +342,8 @@ def run_demo(params: Path, duration: float, lockstep: bool, run_dir: Path,
     # The bag's analysis is at hand: the animation costs no second read of the bag.
     summary['animation'] = str(animate_run(run_dir / 'backbone.gif', metrics,
                                            DEMO_ANIMATION_FPS, run_dir.name)) if animate else None
+    drawn = demo_figures(run_dir, preset, tracking, lockstep, metrics)
+    summary['figures'] = [path.name for path in drawn]
     return summary
 
 

@@ -20,9 +20,9 @@ Any other mismatch is sent as YAML reads it, and the node's refusal is printed.
 """
 
 import math
-import os
 
-from hyperarm_control.ros.cli_session import command_context, CommandError, run_command
+from hyperarm_control.ros.cli_session import (command_context, command_node, CommandError,
+                                              run_command)
 from hyperarm_sim.config.params import FIELDS, YAML_ERRORS
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -30,7 +30,6 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValu
 from rclpy.context import Context
 from rclpy.exceptions import NameValidationException
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 import yaml
@@ -119,13 +118,7 @@ class _Session:
 
     def __init__(self, context: Context, target: str, namespace: str, timeout: float) -> None:
         self.timeout = timeout
-        try:
-            self.node = Node(f'hyperarm_param_{os.getpid()}', namespace=namespace,
-                             context=context, start_parameter_services=False,
-                             enable_rosout=False)
-        except NameValidationException as err:
-            raise CommandError(f'--namespace {namespace!r} is not a valid ROS namespace '
-                               f'({str(err).splitlines()[0]})', 2) from None
+        self.node = command_node(context, 'hyperarm_param', namespace)
         if target.startswith('~'):
             self.node.destroy_node()
             raise CommandError(f'NODE {target!r} is a private name, which would name '

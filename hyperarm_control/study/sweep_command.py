@@ -130,9 +130,9 @@ def _print_map(gain_map, written: Path | None, arm: dict | None = None) -> None:
     if s is not None:
         times = s.times[np.isfinite(s.times)]
         spread = f', {np.min(times):.3g}..{np.max(times):.3g} s' if times.size else ''
-        print(f'settling time of e (2 %): {int(s.simulated.sum())} runs on every '
-              f'{s.stride[0]} x {s.stride[1]} gains{spread}; {s.too_slow} too slow to run, '
-              f'{s.diverged} diverged, {s.saturated} chattering at the actuator limit; '
+        print(f'settling time of e (2 %): {int(s.simulated.sum())} runs, one in every '
+              f'{s.stride[0]} k1 and {s.stride[1]} k2 gains{spread}; {s.too_slow} too slow to '
+              f'run, {s.diverged} diverged, {s.saturated} chattering at the actuator limit; '
               f'{s.wall_s:.3g} s')
     m = gain_map.sampled
     if m is not None:

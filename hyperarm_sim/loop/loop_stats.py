@@ -47,6 +47,8 @@ class LoopStats:
     """Publication index of the first answered state: the loop closed there."""
     _unresolved: int = 0
     """Unanswered states pushed out of the window since the last answer: lost at the next."""
+    _offers_closed: bool = False
+    """Whether :meth:`loop_closed` marked the states up to ``_first_answered`` as offers."""
     _pending: OrderedDict = field(default_factory=OrderedDict)
     """Stamp -> (monotonic send time, publication index) of the unanswered states, oldest first."""
 
@@ -65,12 +67,17 @@ class LoopStats:
         Note that the run starts now: the states published so far were offers, not its states.
 
         A simulator that waits for a first answer offers its initial state every period. The
-        controller's first answers are slow, and it skips copies that its one-deep queue
-        overwrites; answers to offers still in flight arrive after the start. Neither is a
-        lost state of the run, as in ``analyse``, which starts at the last offered copy.
+        controller's first answers are slow, and it skips copies that its queue overwrites;
+        answers to offers still in flight arrive after the start. As in ``analyse``, which
+        starts at the last offered copy, an offer skipped is no lost state, and an offer
+        answered is no answered state of the run: the counts and latencies start again here.
         """
         self._first_answered = self._published
+        self._offers_closed = True
         self._unresolved = 0
+        self.answered_count = 0
+        self._histogram[:] = 0
+        self._max_ns = 0
 
     def answered(self, stamp_ns: int, when_ns: int) -> bool:
         """Note a command answering ``stamp_ns``; False if no such state is pending."""
@@ -91,6 +98,8 @@ class LoopStats:
         else:
             self.lost += skipped + self._unresolved
         self._unresolved = 0
+        if self._offers_closed and index <= self._first_answered:
+            return True  # an offer's answer, late: no state of the run
         latency = max(0, when_ns - sent_ns)
         self._histogram[min(latency // BIN_NS, BINS - 1)] += 1
         self._max_ns = max(self._max_ns, latency)
