@@ -140,6 +140,14 @@ def _note_stop_request(_signum, _frame) -> None:
     """
 
 
+SPIN_POLL_S = 0.5
+"""
+How often the spin looks at its context between callbacks. A player stopped by SIGINT was seen
+still waiting in rclpy's ``Executor.spin`` long after its context had shut down: waking up this
+often ends the spin within this time, whatever woke it or failed to.
+"""
+
+
 def run_node(node_factory: Callable[[], Node], args=None) -> int:
     """
     Spin one node until SIGINT, SIGTERM or shutdown, and return the process's exit code.
@@ -155,7 +163,8 @@ def run_node(node_factory: Callable[[], Node], args=None) -> int:
     try:
         node = node_factory()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_POLL_S)
     except ParameterError as err:
         name = getattr(node_factory, 'NODE_NAME', node_factory.__name__)
         print(f'{name}: error: {err}', file=sys.stderr)
