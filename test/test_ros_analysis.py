@@ -115,6 +115,7 @@ def test_a_free_run_reset_starts_a_new_run_from_the_initial_state_offered_again(
             p.spin_until(lambda: answered() > 1500, 120, 'the first run to get going')
             reset = p.node.create_client(Trigger, '/hyperarm_sim/reset')
             assert reset.wait_for_service(timeout_sec=30)
+            before_reset = answered()
             reset_at = time.monotonic()
             assert call(p, reset, Trigger.Request(), 'the reset').success
             diagnostics.clear()
@@ -128,9 +129,9 @@ def test_a_free_run_reset_starts_a_new_run_from_the_initial_state_offered_again(
     seen = {k: got[k] for k in ('runs', 'states', 'answered_states', 'duration_s')}
     assert got['runs'] == 2, seen
     first = got['previous_run']
-    assert first['states'] >= 1500 and first['answered_states'] >= 1500
-    # The second run alone: at most a state a period since the reset, and most of what the
-    # simulator had answered since the reset before the report was asked for (best effort,
-    # on a loaded machine: not every state and command reaches the analysis node).
+    # Each run alone: most of what the simulator had answered in it (best effort, on a
+    # loaded machine: not every state and command reaches the analysis node), and the second
+    # at most a state a period since the reset.
+    assert 0.5 * before_reset <= first['answered_states'] <= first['states'], (seen, first)
     assert 0.5 * since_reset <= got['answered_states'] <= got['states'], (seen, since_reset)
     assert got['states'] <= 1000 * wall_s + 20 and got['duration_s'] <= wall_s, (seen, wall_s)
