@@ -14,7 +14,9 @@ import sys
 from typing import Sequence
 
 from hyperarm_control.records.errors import AnalysisError, BagReadError, BagWriteError
-from hyperarm_control.ros import call_command, play_command  # argparse only: run() imports ROS
+# argparse only: their run() imports ROS
+from hyperarm_control.ros.commands import call as call_command
+from hyperarm_control.ros.commands import play as play_command
 from hyperarm_control.study import nyquist_command, robust_command, sweep_command
 from hyperarm_control.view import DEFAULT_HOST as VIEW_HOST, DEFAULT_PORT as VIEW_PORT
 from hyperarm_sim.config.params import (DEFAULT_PRESET, FIELDS, parse_override,
@@ -503,7 +505,7 @@ def _param(args) -> int:
         print(f'hyperarm param: error: {args.verb} takes {usage} (see hyperarm param --help)',
               file=sys.stderr)
         return 2
-    from hyperarm_control.ros.param_command import run
+    from hyperarm_control.ros.commands.param import run
     return run(args)
 
 

@@ -20,7 +20,7 @@ from typing import Callable, Iterator
 from ros_harness import logged_process, Probe, ros_env
 
 PLAYER = 'hyperarm_player'
-PLAY = [sys.executable, '-m', 'hyperarm_control.ros.play_command']
+PLAY = [sys.executable, '-m', 'hyperarm_control.ros.commands.play']
 """``hyperarm play``, before the CLI names it: the same parser and the same run."""
 CLI = [sys.executable, '-m', 'hyperarm_control.cli']
 

@@ -209,12 +209,12 @@ def test_only_the_named_topics_are_played_and_a_missing_one_is_refused(bag):
 
 
 def test_the_command_refuses_a_bad_bag_in_one_line_before_it_joins_the_graph(tmp_path):
-    proc = subprocess.run([sys.executable, '-m', 'hyperarm_control.ros.play_command',
+    proc = subprocess.run([sys.executable, '-m', 'hyperarm_control.ros.commands.play',
                            str(foreign(tmp_path / 'f.mcap', profile='ros1'))],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.startswith('hyperarm play: error: ') and proc.stderr.count('\n') == 1
     assert "profile 'ros1'" in proc.stderr
-    usage = subprocess.run([sys.executable, '-m', 'hyperarm_control.ros.play_command', 'b',
+    usage = subprocess.run([sys.executable, '-m', 'hyperarm_control.ros.commands.play', 'b',
                             '--rate', '0'], capture_output=True, text=True, timeout=120)
     assert usage.returncode == 2 and usage.stderr.count('\n') == 1 and '--rate' in usage.stderr

@@ -9,8 +9,8 @@ import subprocess
 import sys
 
 from hyperarm_control.cli import main
-from hyperarm_control.ros.cli_session import CommandError
-from hyperarm_control.ros.param_command import shown, typed_value
+from hyperarm_control.ros.commands.param import shown, typed_value
+from hyperarm_control.ros.commands.session import CommandError
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType
 from rcl_interfaces.srv import GetParameters, SetParameters

@@ -21,8 +21,8 @@ Any other mismatch is sent as YAML reads it, and the node's refusal is printed.
 
 import math
 
-from hyperarm_control.ros.cli_session import (command_context, command_node, CommandError,
-                                              run_command)
+from hyperarm_control.ros.commands.session import (command_context, command_node,
+                                                   CommandError, run_command)
 from hyperarm_sim.config.params import FIELDS, YAML_ERRORS
 from hyperarm_sim.interface import CONTROLLER_NODE, SIM_NODE
 from rcl_interfaces.msg import Parameter as ParameterMsg

@@ -54,7 +54,7 @@ def add_parser(commands) -> argparse.ArgumentParser:
 
 def _request(kind, value: str | None):
     """Return the request of service class ``kind`` for the command line's ``value``."""
-    from hyperarm_control.ros.cli_session import CommandError
+    from hyperarm_control.ros.commands.session import CommandError
     from std_srvs.srv import SetBool, Trigger
     if kind is Trigger:
         if value is not None:
@@ -66,7 +66,7 @@ def _request(kind, value: str | None):
 
 
 def _call(context, args) -> list[str]:
-    from hyperarm_control.ros.cli_session import command_node, CommandError
+    from hyperarm_control.ros.commands.session import command_node, CommandError
     from rclpy.exceptions import NameValidationException
     from rclpy.executors import SingleThreadedExecutor
     if args.service.startswith('~'):
@@ -105,7 +105,7 @@ def _call(context, args) -> list[str]:
 
 def _discovered_type(node, executor, name: str, deadline: float, timeout: float):
     """Wait until ``deadline`` for ``name`` in the graph; return its service class."""
-    from hyperarm_control.ros.cli_session import CommandError
+    from hyperarm_control.ros.commands.session import CommandError
     from std_srvs.srv import SetBool, Trigger
     while True:
         offered = dict(node.get_service_names_and_types())
@@ -128,7 +128,7 @@ def _discovered_type(node, executor, name: str, deadline: float, timeout: float)
 
 def run(args) -> int:
     """Run ``hyperarm call SERVICE [VALUE]``; return the exit status."""
-    from hyperarm_control.ros.cli_session import command_context, run_command
+    from hyperarm_control.ros.commands.session import command_context, run_command
 
     def body() -> list[str]:
         with command_context() as context:
