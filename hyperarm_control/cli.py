@@ -17,7 +17,7 @@ from hyperarm_control.records.errors import AnalysisError, BagReadError, BagWrit
 # argparse only: their run() imports ROS
 from hyperarm_control.ros.commands import call as call_command
 from hyperarm_control.ros.commands import play as play_command
-from hyperarm_control.study import nyquist_command, robust_command, sweep_command
+from hyperarm_control.study import arguments, nyquist_command, robust_command, sweep_command
 from hyperarm_control.view import DEFAULT_HOST as VIEW_HOST, DEFAULT_PORT as VIEW_PORT
 from hyperarm_sim.config.params import (DEFAULT_PRESET, FIELDS, parse_override,
                                         read_params_file, resolve_preset)
@@ -66,14 +66,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
 
 
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be a number of seconds (got {text!r})') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a finite number of seconds > 0 (got {text})')
-    return value
+_duration = arguments.positive('a number of seconds')
 
 
 def _add_params(parser: argparse.ArgumentParser, positional: bool = True) -> None:

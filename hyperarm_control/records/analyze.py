@@ -15,7 +15,7 @@ from hyperarm_control.records.rest_point import RestPoint, run_rest_point
 from hyperarm_control.records.run_analysis import (analyse, ANALYSED_FIELDS, law_segments,
                                                    RunRecord)
 from hyperarm_sim.config.params import read_params_file, resolve_preset
-from hyperarm_sim.interface import join_namespace, STATE
+from hyperarm_sim.interface import join_namespace, STATE, TRACKING
 from hyperarm_sim.physics.kinematics import backbone
 from matplotlib.figure import Figure
 import numpy as np
@@ -182,7 +182,7 @@ def offline_overlay_figure(preset, dds: tuple[np.ndarray, np.ndarray], lockstep:
         caption=figures.run_caption(preset))
 
 
-TRACKING_SOURCE = '/hyperarm/tracking, every tracking_every-th state'
+TRACKING_SOURCE = f'{TRACKING}, every tracking_every-th state'
 
 
 def demo_figures(out: Path, preset, tracking: tuple[np.ndarray, np.ndarray], lockstep: bool,

@@ -1,7 +1,7 @@
 # Copyright 2026 hyperarm maintainers
 # SPDX-License-Identifier: Apache-2.0
 """
-Argument types of the study commands (argparse ``type=``): one-line errors, sane sizes.
+Argument types of the hyperarm commands (argparse ``type=``): one-line errors, sane sizes.
 
 A gain, a constant or a bound beyond MAGNITUDE belongs to no arm, and its products overflow
 the spectra's arithmetic into nan; an axis or a sample count beyond its cap would exhaust
@@ -50,6 +50,19 @@ def number(text: str, what: str = 'a number') -> float:
         raise argparse.ArgumentTypeError(f'must be {what} of magnitude at most '
                                          f'{MAGNITUDE:g} (got {text})')
     return value
+
+
+def positive(what: str = 'a number') -> Callable[[str], float]:
+    """Return an argparse type for a finite number > 0, named ``what`` in its errors."""
+    def read(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'must be {what} (got {text!r})') from None
+        if not (math.isfinite(value) and value > 0.0):
+            raise argparse.ArgumentTypeError(f'must be {what}, finite and > 0 (got {text})')
+        return value
+    return read
 
 
 def count(minimum: int, maximum: int) -> Callable[[str], int]:

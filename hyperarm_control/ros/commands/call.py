@@ -13,22 +13,16 @@ Building the parser imports nothing of ROS; ``run`` does.
 """
 
 import argparse
-import math
 import time
+
+from hyperarm_control.study import arguments
 
 TYPES = ('std_srvs/srv/Trigger', 'std_srvs/srv/SetBool')
 BOOLEANS = {'true': True, 'false': False}
 GRAPH_POLL_S = 0.1
 
 
-def _timeout(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be a number (got {text!r})') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a finite number > 0 (got {text})')
-    return value
+_timeout = arguments.positive('a number of seconds')
 
 
 def add_parser(commands) -> argparse.ArgumentParser:

@@ -9,9 +9,10 @@ same command on its own.
 """
 
 import argparse
-import math
 import sys
 from typing import Sequence
+
+from hyperarm_control.study import arguments
 
 DESCRIPTION = """\
 Republish the messages of a bag (a directory with metadata.yaml, or an .mcap file) on their
@@ -24,14 +25,7 @@ A bag that cannot be replayed whole (not ros2 MCAP, not cdr, a type not installe
 another version) is refused with one line and exit status 2."""
 
 
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be a number (got {text!r})') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a finite number > 0 (got {text})')
-    return value
+_rate = arguments.positive('a speed factor')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
