@@ -274,9 +274,8 @@ def _write_outputs(out: Path, run) -> list[Path]:
     from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
     from hyperarm_control.law.proof_check import exponential_bound, lyapunov_check
     from hyperarm_control.records import figures
-    from hyperarm_control.records.analyze import backbone_snapshots
+    from hyperarm_control.records.analyze import save_all, shape_figures
     from hyperarm_control.records.rest_point import run_rest_point
-    from hyperarm_sim.physics.kinematics import backbone
     out.mkdir(parents=True, exist_ok=True)
     r, preset = run.result, run.preset
     weights = run.certificate.weights
@@ -313,13 +312,7 @@ def _write_outputs(out: Path, run) -> list[Path]:
                               f'V(t) of (3.13), {label}', gravity=bool(preset.plant.rho_g),
                               abscissa=(run.plant_spectrum or run.certificate.spectrum).abscissa,
                               caption=caption, **about),
-        figures.shape_error_plot(out / 'shape_error.png', r.t, r.q, preset.law.q_desired,
-                                 preset.grid, f'shape errors, {label}',
-                                 q_rest=None if rest is None else rest.q, caption=caption),
-        figures.backbone_plot(out / 'backbone.png', *backbone_snapshots(preset, r.t, r.q),
-                              f'backbone snapshots, {label}',
-                              rest=None if rest is None else backbone(preset.model, rest.q),
-                              caption=caption),
+        *save_all(shape_figures(preset, r.t, r.q, preset.law.q_desired, rest, label), out),
     ]
 
 

@@ -62,13 +62,20 @@ def plant_overrides(preset: Preset) -> dict:
             if getattr(plant, name) != getattr(arm, name)}
 
 
+def closed_loop_series(preset: Preset, duration: float, progress: bool | None = None
+                       ) -> SimulationResult:
+    """Simulate ``preset`` under its PD law for ``duration`` seconds: the series alone."""
+    law = preset.law
+    return simulate(preset.stepper, preset.initial_state(), duration,
+                    preset.sim.steps_per_tick, law.feedback, preset.output, law.y_desired,
+                    progress=progress)
+
+
 def run_closed_loop(preset: Preset, duration: float, progress: bool | None = None
                     ) -> ClosedLoopRun:
-    """Simulate ``preset`` under its PD law for ``duration`` seconds."""
+    """Simulate ``preset`` under its PD law for ``duration`` seconds, with its certificate."""
     law, model = preset.law, preset.model
-    result = simulate(preset.stepper, preset.initial_state(), duration,
-                      preset.sim.steps_per_tick, law.feedback, preset.output,
-                      law.y_desired, progress=progress)
+    result = closed_loop_series(preset, duration, progress)
     certificate = certify(model, law)
     plant = None if preset.plant_model is model else closed_loop_spectrum(preset.plant_model, law)
     e_dot = preset.output(result.q_t)

@@ -5,7 +5,7 @@
 from pathlib import Path
 from typing import Any
 
-from hyperarm_control.law.closed_loop import run_closed_loop
+from hyperarm_control.law.closed_loop import closed_loop_series
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
 from hyperarm_control.law.stability import certify
 from hyperarm_control.records import figures
@@ -143,6 +143,19 @@ def desired_shapes(preset, t: np.ndarray, changes) -> np.ndarray:
     return rows
 
 
+def shape_figures(preset, t: np.ndarray, q: np.ndarray, q_desired: np.ndarray,
+                  rest: RestPoint | None, label: str) -> dict[str, Figure]:
+    """Return the shape errors and the backbones of a run, with q* where it rests, by name."""
+    caption = figures.run_caption(preset)
+    return {
+        'shape_error.png': figures.shape_error_figure(
+            t, q, q_desired, preset.grid, f'shape errors, {label}',
+            q_rest=None if rest is None else rest.q, caption=caption),
+        'backbone.png': figures.backbone_figure(
+            *backbone_snapshots(preset, t, q), f'backbone snapshots, {label}',
+            rest=None if rest is None else backbone(preset.model, rest.q), caption=caption)}
+
+
 def recorded_run_figures(metrics: dict[str, Any], label: str) -> dict[str, Figure]:
     """
     Return a recorded run's shape errors, answer latency and backbones with q*, by file name.
@@ -150,19 +163,14 @@ def recorded_run_figures(metrics: dict[str, Any], label: str) -> dict[str, Figur
     From ``metrics``, :func:`analyze_bag`'s. A bag without answers has no latency figure.
     """
     series = metrics['_series']
-    preset, t, q = series['preset'], series['t'], series['q']
-    rest = run_rest_point(preset, series['certificate'], series['changes'])
-    caption = figures.run_caption(preset)
-    drawn = {'shape_error.png': figures.shape_error_figure(
-        t, q, desired_shapes(preset, t, series['changes']), preset.grid,
-        f'shape errors, {label}', q_rest=None if rest is None else rest.q, caption=caption)}
+    preset, t, changes = series['preset'], series['t'], series['changes']
+    rest = run_rest_point(preset, series['certificate'], changes)
+    drawn = shape_figures(preset, t, series['q'], desired_shapes(preset, t, changes), rest,
+                          label)
     if series['latency_ms'].size:
         drawn[LATENCY_FIGURE] = figures.latency_figure(
             series['latency_ms'], f'answer latency, {label}', lost=metrics['lost_commands'],
-            caption=caption)
-    drawn['backbone.png'] = figures.backbone_figure(
-        *backbone_snapshots(preset, t, q), f'backbone snapshots, {label}',
-        rest=None if rest is None else backbone(preset.model, rest.q), caption=caption)
+            caption=figures.run_caption(preset))
     return drawn
 
 
@@ -175,7 +183,7 @@ def offline_overlay_figure(preset, dds: tuple[np.ndarray, np.ndarray], lockstep:
     where that series comes from, and ``changes`` (a run's ParameterChange list) are marked.
     """
     t, e = dds
-    offline = run_closed_loop(preset, float(t[-1]), progress=False).result
+    offline = closed_loop_series(preset, float(t[-1]), progress=False)
     return figures.offline_dds_figure(
         (t, e), (offline.t, offline.e), f'e(t) offline and over DDS, {Path(preset.source).stem}',
         lockstep=lockstep, source=source, changes=_marks(changes),
@@ -197,7 +205,9 @@ def demo_figures(out: Path, preset, tracking: tuple[np.ndarray, np.ndarray], loc
     t, e = tracking
     drawn: dict[str, Figure] = {}
     if t.size:
-        rest = run_rest_point(preset, certify(preset.model, preset.law), ())
+        certificate = certify(preset.model, preset.law) if metrics is None \
+            else metrics['_series']['certificate']  # the bag's preset is the run's
+        rest = run_rest_point(preset, certificate, ())
         drawn['error.png'] = figures.error_figure(
             t, e, None if rest is None else rest.e,
             f'e(t) over DDS, {"lockstep" if lockstep else "free run"}',

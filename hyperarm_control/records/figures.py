@@ -627,16 +627,6 @@ def lyapunov_plot(path: Path, *args, **kwargs) -> Path:
     return save(lyapunov_figure(*args, **kwargs), path)
 
 
-def backbone_plot(path: Path, *args, **kwargs) -> Path:
-    """Write :func:`backbone_figure` to ``path``; return the path."""
-    return save(backbone_figure(*args, **kwargs), path)
-
-
 def compare_plot(path: Path, *args, **kwargs) -> Path:
     """Write :func:`compare_figure` to ``path``; return the path."""
     return save(compare_figure(*args, **kwargs), path)
-
-
-def shape_error_plot(path: Path, *args, **kwargs) -> Path:
-    """Write :func:`shape_error_figure` to ``path``; return the path."""
-    return save(shape_error_figure(*args, **kwargs), path)
