@@ -11,6 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.records.bag_reader import COMMAND_TOPIC
 from hyperarm_control.records.run_analysis import fitted_decay_rate
 import numpy as np
 import pytest
@@ -51,11 +52,20 @@ def assert_offline(report: dict, preset: Preset) -> None:
 
 @contextmanager
 def analysis_and_controller(domain: int) -> Iterator[tuple]:
-    """Start the analysis node and the controller; yield the analysis process and a probe."""
+    """
+    Start the analysis node and the controller; yield the analysis process and a probe.
+
+    The analysis node subscribes to the commands once it sees the controller's writer. The
+    commands are best effort and volatile: those sent before its reader is matched never
+    reach it, so the simulator starts only after that (as the demo starts it after the
+    recorder follows the controller). Its state reader is transient-local and misses nothing.
+    """
     with node_process(domain, ANALYSIS, STABLE, params_file=str(STABLE)) as analysis, \
             node_process(domain, CONTROLLER, STABLE), probe(domain) as p:
-        p.spin_until(lambda: {'hyperarm_analysis', 'hyperarm_controller'}
-                     <= set(p.node.get_node_names()), 120, 'the analysis node and controller')
+        def following() -> bool:
+            return any(info.node_name == 'hyperarm_analysis'
+                       for info in p.node.get_subscriptions_info_by_topic(COMMAND_TOPIC))
+        p.spin_until(following, 120, 'the analysis node to follow the controller')
         yield analysis, p
 
 
