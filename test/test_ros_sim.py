@@ -84,7 +84,7 @@ def test_clamp_nonfinite_and_watchdog():
         # a command above the limit is clamped to it (the first ones may go out before the
         # simulator's reader knows this writer, so send until one lands)
         pub = publish_commands(p, [50.0] * 40)
-        p.spin_until(lambda: publish_commands(p, [50.0] * 5, pub=pub) and
+        p.spin_until(lambda: publish_commands(p, [50.0] * 5, pub=pub) and moments and
                      moments[-1].wrench.torque.z == 2.0, 30, 'the clamped command')
         # a non-finite command is dropped and the last good one stays
         p.spin_until(lambda: publish_commands(p, [1.5] * 5, pub=pub) and
@@ -97,8 +97,8 @@ def test_clamp_nonfinite_and_watchdog():
             p.spin_for(0.002)
         p.spin_for(0.1)
         assert moments[-1].wrench.torque.z == 1.5
-        p.spin_until(lambda: int(sim_diagnostics(diags)[-1]['dropped_commands']) >= 25,
-                     10, 'the drops to be counted')
+        p.spin_until(lambda: (seen := sim_diagnostics(diags)) and
+                     int(seen[-1]['dropped_commands']) >= 25, 10, 'the drops to be counted')
         assert int(sim_diagnostics(diags)[-1]['clamped_commands']) > 0
         # silence: after command_timeout the safe moment (tau_d = -3.8) is held, and said
         p.node.destroy_publisher(pub)
