@@ -27,7 +27,8 @@ import sys
 import tempfile
 
 from hyperarm_control.law.presets import Preset
-from hyperarm_control.ros.demo import _start, _stop, DemoError, run_loop
+from hyperarm_control.processes import params_arguments, start_node, stop_nodes
+from hyperarm_control.ros.demo import DemoError, run_loop
 from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import ANALYSIS_NODE
 from machine import machine
@@ -82,7 +83,7 @@ def main() -> None:
         overlay = Path(tmp) / 'analysis.yaml'
         overlay.write_text(yaml.safe_dump({section_key(ANALYSIS_NODE): {'ros__parameters': {
             'params_file': str(params), 'report': str(report_path)}}}))
-        analysis = _start(ANALYSIS, [overlay], env, run_dir / 'analysis.log')
+        analysis = start_node(ANALYSIS, params_arguments([overlay]), env, run_dir / 'analysis.log')
 
         def watch(elapsed: float, seen, pids: dict[str, int]) -> None:
             if analysis.poll() is not None:
@@ -97,7 +98,7 @@ def main() -> None:
         except DemoError as err:
             sys.exit(f'bench_analysis_memory: {err} (see {run_dir})')
         finally:
-            _stop([analysis])
+            stop_nodes([analysis])
         if analysis.returncode != 0 or not report_path.is_file():
             sys.exit(f'bench_analysis_memory: the analysis node exited with code '
                      f'{analysis.returncode} and no report:\n'

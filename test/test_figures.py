@@ -329,6 +329,23 @@ def test_an_all_stable_gain_map_shows_no_unstable_tick_and_no_line_off_its_cells
         assert np.all((y0 <= line.get_ydata()) & (line.get_ydata() <= y1))
 
 
+def test_the_sampled_arm_s_unstable_and_undecided_pairs_are_marked_where_they_are(stable_map):
+    verdict = [[''] * 3 for _ in range(6)]
+    verdict[0][0], verdict[3][0], verdict[0][2], verdict[3][2] = \
+        'stable', 'unstable', 'unconverged', 'marginal'
+    arm = {'loop': 'arm', 'stride': [3, 2], 'control_period': 0.001, 'verdict': verdict}
+    ax = gain_map_figure(stable_map, arm=arm).axes[0]
+    k1, k2 = stable_map.k1, stable_map.k2
+    marks = {line.get_marker(): list(zip(line.get_xdata(), line.get_ydata()))
+             for line in ax.get_lines() if line.get_marker() in ('x', 'D')}
+    assert marks == {'x': [(k1[3], k2[0])], 'D': [(k1[0], k2[2]), (k1[3], k2[2])]}
+    labels = [h.get_label() for h in ax.figure.legends[0].legend_handles]
+    assert 'sampled arm (modal, exact hold, law held 0.001 s): stable at 1 of 4 pairs ' \
+        'checked' in labels
+    assert 'sampled arm unstable: 1 pair' in labels
+    assert 'sampled arm no verdict (marginal or unconverged): 2 pairs' in labels
+
+
 def test_the_settling_panel_says_what_was_run_on_which_grid(stable_map):
     title = gain_map_figure(stable_map).axes[1].get_title()
     runs = int(stable_map.settling.simulated.sum())

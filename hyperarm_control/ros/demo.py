@@ -32,11 +32,12 @@ from typing import Callable, Iterator
 from diagnostic_msgs.msg import DiagnosticArray
 from hyperarm_control.law.metrics import settling_time
 from hyperarm_control.law.presets import Preset
+from hyperarm_control.processes import params_arguments, start_node, stop_nodes
 from hyperarm_control.records.analyze import analyze_bag, demo_figures
 from hyperarm_control.records.animation import animate_run
 from hyperarm_control.records.bag_reader import BagReadError
 from hyperarm_control.records.run_analysis import AnalysisError, public
-from hyperarm_control.view.process import start_view, stop_view
+from hyperarm_control.view.process import start_view
 from hyperarm_sim.config.params import section_key
 from hyperarm_sim.interface import (COMMAND, CONTROLLER_NODE, DIAGNOSTICS, GRAVITY_STATUS,
                                     RECORDER_NODE, SIM_LOOP_STATUS, SIM_NODE, status_name,
@@ -53,7 +54,6 @@ STARTUP_TIMEOUT_S = 120.0
 """Both nodes import numpy, scipy and numba and compile on a cold cache: allow for it."""
 TRACKING_DRAINED_S = 0.5
 """After a lockstep run, tracking silent this long means the last sample has arrived [s]."""
-STOP_GRACE_S = 10.0
 DEMO_ANIMATION_FPS = 10.0
 """Frame rate of the demo's backbone.gif: 101 frames for the 10 s default."""
 CONTROLLER_TOPICS = ('/' + COMMAND, '/' + TRACKING)
@@ -93,27 +93,6 @@ def _overlay(run_dir: Path, lockstep: bool, duration: float, extra: dict, record
         section_key(CONTROLLER_NODE): {'ros__parameters': {'diagnostics_period': 0.5}},
         section_key(RECORDER_NODE): {'ros__parameters': {'output': str(run_dir)}}}))
     return path
-
-
-def _start(module: str, params: list[Path], env: dict, log: Path) -> subprocess.Popen:
-    args = [sys.executable, '-m', module, '--ros-args']
-    for path in params:
-        args += ['--params-file', str(path)]
-    with log.open('w') as out:
-        return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
-
-
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + STOP_GRACE_S
-    for proc in procs:
-        try:
-            proc.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 @contextmanager
@@ -237,8 +216,9 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', '0')
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    layers = [params, _overlay(run_dir, lockstep, duration, sim_overrides or {}, record,
-                               view_port is not None)]
+    arguments = params_arguments([params, _overlay(run_dir, lockstep, duration,
+                                                   sim_overrides or {}, record,
+                                                   view_port is not None)])
     procs: list[subprocess.Popen] = []
     recorder: list[subprocess.Popen] = []
     viewer: list[subprocess.Popen] = []
@@ -252,10 +232,10 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
         # is seen to follow the controller: DDS discovery here can take up to 3 s, and the
         # simulator starts stepping as soon as its own two readers are there.
         if record:
-            recorder.append(_start('hyperarm_control.ros.recorder_node', layers, env,
-                                   run_dir / 'recorder.log'))
-        procs.append(_start('hyperarm_control.ros.controller_node', layers, env,
-                            run_dir / 'controller.log'))
+            recorder.append(start_node('hyperarm_control.ros.recorder_node', arguments, env,
+                                       run_dir / 'recorder.log'))
+        procs.append(start_node('hyperarm_control.ros.controller_node', arguments, env,
+                                run_dir / 'controller.log'))
         # The simulator holds the first state until its readers are there (the recorder's
         # on every one of its topics); the controller's readers must be there before that.
         if record:
@@ -266,7 +246,8 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
             watcher.spin_until(watcher.tracking_matched, STARTUP_TIMEOUT_S,
                                procs + recorder + viewer,
                                'the demo to follow the controller')
-        procs.insert(0, _start('hyperarm_sim.ros.sim_node', layers, env, run_dir / 'sim.log'))
+        procs.insert(0, start_node('hyperarm_sim.ros.sim_node', arguments, env,
+                                   run_dir / 'sim.log'))
 
         def answered() -> int:
             return int(seen.sim_diagnostics.get('answered_commands', 0))
@@ -297,10 +278,9 @@ def run_loop(params: Path, duration: float, lockstep: bool, run_dir: Path, track
                            'the final loop statistics')
     finally:
         with signals_held():
-            _stop(procs)
-            _stop(recorder)  # last, so that it has every message the nodes sent
-            for proc in viewer:
-                stop_view(proc)
+            stop_nodes(procs)
+            stop_nodes(recorder)  # last, so that it has every message the nodes sent
+            stop_nodes(viewer)
             watcher.close()
     if record and recorder[0].returncode != 0:
         raise DemoError(f'the recorder exited with code {recorder[0].returncode} (see '

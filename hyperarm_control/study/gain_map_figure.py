@@ -124,6 +124,44 @@ def _draw_sampled(ax, gain_map: GainMap) -> list[Line2D]:
                    label=label)]
 
 
+LEGEND_ROW_IN = 0.19
+"""Height of one row of the legend at font size 8 [in]."""
+ARM_MARKS = {'unstable': ('x', 'red', 'unstable'),
+             'marginal': ('D', 'none', 'no verdict (marginal or unconverged)')}
+"""How the arm's sampled-data verdicts are drawn: marker, face colour, legend text."""
+
+
+def _draw_sampled_arm(ax, gain_map: GainMap, arm: dict | None) -> list[Line2D]:
+    """
+    Mark the sub-grid pairs where the arm's sampled-data loop is not stable.
+
+    ``arm`` is :func:`hyperarm_control.study.sweep_command.arm_map`'s JSON. A pair without a
+    verdict (marginal, or a refinement that did not converge clear of 0) is marked as such:
+    it is neither stable nor unstable.
+    """
+    if arm is None:
+        return []
+    verdict = np.array(arm['verdict'], dtype=object)
+    ran = verdict != ''
+    k1, k2 = np.meshgrid(gain_map.k1, gain_map.k2, indexing='ij')
+    groups = {'unstable': verdict == 'unstable',
+              'marginal': ran & (verdict != 'stable') & (verdict != 'unstable')}
+    held = f"{arm['control_period']:g} s"
+    handles = [Line2D([], [], ls='none', label=(
+        f'sampled arm (modal, exact hold, law held {held}): stable at '
+        f"{int(np.sum(verdict == 'stable'))} of {int(ran.sum())} pairs checked"))]
+    for key, where in groups.items():
+        marker, face, text = ARM_MARKS[key]
+        style = {'ls': 'none', 'marker': marker, 'ms': 6, 'mfc': face, 'mew': 1.2,
+                 'color': 'red' if key == 'unstable' else 'black'}
+        count = int(where.sum())
+        if count:
+            ax.plot(k1[where], k2[where], **style)
+            handles.append(Line2D([], [], **style, label=f'sampled arm {text}: {count} '
+                                  f'pair{"" if count == 1 else "s"}'))
+    return handles
+
+
 def _mark_preset(ax, gain_map: GainMap) -> Line2D:
     k1, k2 = gain_map.preset_gains
     label = f'preset k1={k1:g}, k2={k2:g}: abscissa {gain_map.preset_abscissa:+.3g} 1/s'
@@ -185,10 +223,16 @@ def _nth(stride: int) -> str:
     return f'{stride}{suffix} '
 
 
-def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '') -> Figure:
-    """Return the heat map (and the settling panel when settling was simulated)."""
+def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '',
+                    arm: dict | None = None) -> Figure:
+    """
+    Return the heat map (and the settling panel when settling was simulated).
+
+    ``arm``, the arm's sampled-data verdicts (``hyperarm sweep --sampled-arm``), marks the
+    pairs where that loop is not stable.
+    """
     panels = 2 if gain_map.settling is not None else 1
-    fig = Figure(figsize=(6.6 * panels + 0.4, 5.6 + (0.3 if caption else 0.0)))
+    fig = Figure(figsize=(6.6 * panels + 0.4, 5.6))
     axes = [fig.add_subplot(1, panels, p + 1) for p in range(panels)]
     k1, k2 = gain_map.k1, gain_map.k2
     ax = axes[0]
@@ -199,7 +243,7 @@ def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '') -> Fi
                        label='spectral abscissa of the full loop [1/s]')
     bar.ax.set_yticklabels([f'{t:+.3g}' for t in ticks])
     handles = _draw_boundaries(ax, gain_map) + _draw_sampled(ax, gain_map) \
-        + [_mark_preset(ax, gain_map)]
+        + _draw_sampled_arm(ax, gain_map, arm) + [_mark_preset(ax, gain_map)]
     ax.set_title(f'full closed loop, {gain_map.nodes} nodes ({gain_map.grid.method}, '
                  f'{gain_map.grid.fallbacks} fallbacks)', fontsize=10)
     if panels == 2:
@@ -221,20 +265,28 @@ def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '') -> Fi
         axis.set_ylabel('k2 [N m s/(rad m)]')
         axis.set_xlim(_edges(k1)[[0, -1]])
         axis.set_ylim(_edges(k2)[[0, -1]])
-    bottom = 0.0
+    # The legend's long entries take three columns under two panels, one under one; the
+    # figure grows by the rows it needs, so that the panels keep their size.
+    columns = 3 if panels == 2 else 1
+    legend_in = LEGEND_ROW_IN * -(-len(handles) // columns) + 0.15
+    caption_in = 0.3 if caption else 0.0
+    width, height = fig.get_size_inches()
+    fig.set_size_inches(width, height + legend_in + caption_in - 0.5)
+    height = fig.get_size_inches()[1]
     if caption:
         fig.text(0.01, 0.01, caption, fontsize=7.5, color='0.25', va='bottom')
-        bottom = 0.04
-    fig.legend(handles=handles, loc='lower center', ncol=3, fontsize=8, frameon=False,
+    bottom = caption_in / height
+    fig.legend(handles=handles, loc='lower center', ncol=columns, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, bottom))
     fig.suptitle(title or f'gain map of {Path(gain_map.source).stem}', fontsize=12)
-    fig.tight_layout(rect=(0.0, bottom + 0.09, 1.0, 1.0))
+    fig.tight_layout(rect=(0.0, bottom + legend_in / height, 1.0, 1.0))
     return fig
 
 
-def save_gain_map(path: Path, gain_map: GainMap, title: str = '', caption: str = '') -> Path:
+def save_gain_map(path: Path, gain_map: GainMap, title: str = '', caption: str = '',
+                  arm: dict | None = None) -> Path:
     """Write the gain map figure to ``path`` (PNG at 110 dpi); return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    gain_map_figure(gain_map, title, caption).savefig(path, dpi=110)
+    gain_map_figure(gain_map, title, caption, arm).savefig(path, dpi=110)
     return path

@@ -77,7 +77,8 @@ def add_parser(commands, add_params) -> None:
                        help="also map the arm's own sampled-data loop (the law held for each "
                        'control period, exact hold on the converged modal model), on at most '
                        f'N gains per axis (default N: {arguments.SETTLING_GRID}); a pair whose '
-                       'refinement does not converge clear of 0 gets no verdict')
+                       'refinement does not converge clear of 0 gets no verdict. --plot marks '
+                       'the pairs that are not stable')
     sweep.add_argument('--method', choices=('auto', 'full'), default='auto',
                        help="'full' takes eigvals at every pair, the reference "
                        '(default: auto, the exact fast path)')
@@ -172,7 +173,7 @@ def run(args) -> int:
     written = None
     if args.plot is not None:
         from hyperarm_control.study.gain_map_figure import save_gain_map
-        written = save_gain_map(args.plot, result, _title(args, preset))
+        written = save_gain_map(args.plot, result, _title(args, preset), arm=arm)
     if args.json:
         data = result.to_dict()
         if data.get('sampled') is not None:

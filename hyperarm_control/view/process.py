@@ -9,14 +9,12 @@ relay, and its own rclpy context. It reads the state, so a simulator that waits 
 """
 
 from pathlib import Path
-import signal
 import subprocess
-import sys
 
+from hyperarm_control.processes import start_node, STOP_GRACE_S, stop_nodes
 from hyperarm_control.view import DEFAULT_HOST, DEFAULT_PORT
 
 VIEW_MODULE = 'hyperarm_control.ros.view_node'
-STOP_GRACE_S = 10.0
 
 
 def ros_arguments(namespace: str = '/', host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
@@ -29,19 +27,10 @@ def ros_arguments(namespace: str = '/', host: str = DEFAULT_HOST, port: int = DE
 def start_view(env: dict, log: Path, namespace: str = '/', host: str = DEFAULT_HOST,
                port: int = DEFAULT_PORT, allow_set: bool = False) -> subprocess.Popen:
     """Start the view node with ``env`` (its ROS_DOMAIN_ID), its output going to ``log``."""
-    args = [sys.executable, '-m', VIEW_MODULE,
-            *ros_arguments(namespace, host, port, allow_set)]
-    with Path(log).open('w') as out:
-        return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+    return start_node(VIEW_MODULE, ros_arguments(namespace, host, port, allow_set), env, log)
 
 
 def stop_view(proc: subprocess.Popen, grace: float = STOP_GRACE_S) -> int:
-    """Stop a view started by :func:`start_view`: SIGINT, then SIGKILL after ``grace`` s."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(grace)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    """Stop a view started by :func:`start_view`; return its exit code."""
+    stop_nodes([proc], grace)
     return proc.returncode
