@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """What each figure shows a reader, read back from its artists: bands, limits, scales, axes."""
 
+from dataclasses import replace
+import io
 import re
 
 from hyperarm_control.law.closed_loop import run_closed_loop
@@ -344,6 +346,11 @@ def test_the_sampled_arm_s_unstable_and_undecided_pairs_are_marked_where_they_ar
         'checked' in labels
     assert 'sampled arm unstable: 1 pair' in labels
     assert 'sampled arm no verdict (marginal or unconverged): 2 pairs' in labels
+    for panels in (stable_map, replace(stable_map, settling=None)):
+        fig = gain_map_figure(panels, arm=arm)
+        fig.savefig(io.BytesIO(), format='png')  # lays the figure out
+        legend = fig.legends[0].get_window_extent()
+        assert fig.bbox.x0 <= legend.x0 and legend.x1 <= fig.bbox.x1, (legend, fig.bbox)
 
 
 def test_the_settling_panel_says_what_was_run_on_which_grid(stable_map):

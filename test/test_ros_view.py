@@ -243,7 +243,7 @@ def test_k1_is_got_set_and_refused_with_its_reason_through_the_nodes_services(ar
     client.send('setParameters', parameters=[{'name': K1, 'value': 'fast'},
                                              {'name': '/hyperarm_controller.arm.length',
                                               'value': 2.0}], id='wrong')
-    client.answer('wrong')
+    assert client.answer('wrong')[K1]['value'] == 26.0  # refused here: read back all the same
     reasons = [s['message'] for s in client.statuses]
     assert any('must be a number' in r for r in reasons)
     assert any('is not a live parameter' in r for r in reasons)
@@ -296,7 +296,7 @@ def test_a_node_that_is_not_there_costs_a_request_one_deadline(tmp_path):
             refusal = [s for s in client.statuses if s['id'] == channels.status_id(stale)][-1]
             assert f'/{SIM_NODE} did not answer within {SERVICE_TIMEOUT_S:g} s' \
                 in refusal['message'], refusal
-            assert SERVICE_TIMEOUT_S <= waited < 1.5 * SERVICE_TIMEOUT_S
+            assert SERVICE_TIMEOUT_S <= waited < 2 * SERVICE_TIMEOUT_S
     except BaseException:
         print(f'--- view log ---\n{log.read_text()[-4000:]}')
         raise

@@ -6,12 +6,13 @@ The view's live parameters: what Foxglove's Parameters panel gets and sets.
 Every get and set goes through the nodes' own parameter services (AsyncParameterClient),
 so their checks decide; a refusal comes back as an error status with the node's reason.
 The server calls these on its own threads, and the node's executor takes the answers. A
-request waits ``SERVICE_TIMEOUT_S`` at most, however many nodes it asks: a node whose
-services are not there by then is left out of a get and refused in a set.
+get waits ``SERVICE_TIMEOUT_S`` at most, however many nodes it asks: a node whose services
+are not there by then is left out. A set waits as long for the nodes it sets (one that is
+not there is refused), then reads the values back with a get.
 """
 
 import time
-from typing import Any
+from typing import Any, Mapping
 
 import foxglove
 from foxglove.websocket import ServerListener, StatusLevel, WebSocketServer
@@ -78,9 +79,11 @@ class ViewParameters(ServerListener):
             path, parameter = self.exposed.targets[name]
             if paths is None or path in paths:
                 asked.setdefault(path, []).append((name, parameter))
+
+        def get(client: AsyncParameterClient, path: str):
+            return client.get_parameters([p for _, p in asked[path]])
         # A get changes nothing: one whose answer is late is sent again.
-        futures = self._ask(set(asked), lambda client, path: client.get_parameters(
-            [p for _, p in asked[path]]), again=True)
+        futures = ask_nodes(self._clients, set(asked), get, again=True)
         return [channels.foxglove_parameter(n, parameter_value_to_python(v))
                 for path, future in futures.items() if future.done()
                 for (n, _), v in zip(asked[path], future.result().values)]
@@ -100,8 +103,10 @@ class ViewParameters(ServerListener):
                 refused[param.name] = (value, reason)
                 continue
             by_node.setdefault(path, []).append((param.name, Parameter(name, value=value)))
-        futures = self._ask(set(by_node), lambda client, path: client.set_parameters(
-            [p for _, p in by_node[path]]), again=False)
+
+        def set_them(client: AsyncParameterClient, path: str):
+            return client.set_parameters([p for _, p in by_node[path]])
+        futures = ask_nodes(self._clients, set(by_node), set_them, again=False)
         unanswered: dict[str, Any] = {}
         for path, items in by_node.items():
             future = futures.get(path)
@@ -112,46 +117,28 @@ class ViewParameters(ServerListener):
                                      f'{SERVICE_TIMEOUT_S:g} s')
                 elif not future.result().results[index].successful:
                     refused[name] = (param.value, future.result().results[index].reason)
-        # Read back from the nodes that were there: a set whose answer was lost on its way
-        # (a service that had just appeared) is in force if the node says so.
-        current = self.values([p.name for p in requested], paths=set(futures))
+        # Read back from every node but those whose services did not come: a set whose
+        # answer was lost on its way (a service that had just appeared) is in force if the
+        # node says so.
+        missing = set(by_node) - set(futures)
+        current = self.values([p.name for p in requested],
+                              paths=set(self.exposed.nodes) - missing)
         kept = {p.name: p.get_value() for p in current}
         for name, value in unanswered.items():
             if name in kept and kept[name] == value:
                 del refused[name]
         for name, (value, reason) in refused.items():
-            self.server.publish_status(channels.refusal_text(name, value, reason, kept.get(name)),
-                                       StatusLevel.Error, channels.status_id(name))
             self.node.get_logger().warning(f'Foxglove set refused: {name} = {value!r}: {reason}')
-        accepted = [channels.status_id(p.name) for p in requested if p.name not in refused]
-        if accepted:
-            self.server.remove_status(accepted)
+        server = self.server  # None only before serve(): no client has the statuses yet
+        if server is not None:
+            for name, (value, reason) in refused.items():
+                server.publish_status(channels.refusal_text(name, value, reason,
+                                                            kept.get(name)),
+                                      StatusLevel.Error, channels.status_id(name))
+            accepted = [channels.status_id(p.name) for p in requested if p.name not in refused]
+            if accepted:
+                server.remove_status(accepted)
         return current
-
-    def _ask(self, paths: set[str], request, again: bool) -> dict[str, Any]:
-        """
-        Send ``request(client, path)`` to each of ``paths`` once its services are there.
-
-        Return the futures sent, when all are done or ``SERVICE_TIMEOUT_S`` has passed. A
-        service that has just appeared can lose its first answer (Fast DDS sends it only to a
-        reader it has matched), so with ``again`` a request unanswered for ``RESEND_S`` is
-        sent again.
-        """
-        deadline = time.monotonic() + SERVICE_TIMEOUT_S
-        futures: dict[str, Any] = {}
-        sent: dict[str, float] = {}
-        while True:
-            now = time.monotonic()
-            for path in paths:
-                future = futures.get(path)
-                late = future is not None and again and not future.done() \
-                    and now - sent[path] >= RESEND_S
-                if (future is None or late) and self._clients[path].services_are_ready():
-                    futures[path], sent[path] = request(self._clients[path], path), now
-            done = len(futures) == len(paths) and all(f.done() for f in futures.values())
-            if done or now >= deadline:
-                return futures
-            time.sleep(POLL_S)
 
     def _on_event(self, event: ParameterEvent) -> None:
         updates = [channels.foxglove_parameter(name, parameter_value_to_python(p.value))
@@ -159,3 +146,37 @@ class ViewParameters(ServerListener):
                    if (name := self.exposed.name(event.node, p.name))]
         if updates:
             self.server.publish_parameter_values(updates)
+
+
+def ask_nodes(clients: Mapping[str, AsyncParameterClient], paths: set[str], request,
+              again: bool, timeout: float = SERVICE_TIMEOUT_S, resend: float = RESEND_S
+              ) -> dict[str, Any]:
+    """
+    Send ``request(client, path)`` to each of ``paths`` once its services are there.
+
+    Return, per node asked, its answered future if one is done, else its last one: once
+    every node has answered or ``timeout`` has passed. A service that has just appeared
+    can lose its first answer (Fast DDS sends it only to a reader it has matched), so with
+    ``again`` a request unanswered for ``resend`` s is sent again; an answer to any of the
+    copies counts, and the others are cancelled.
+    """
+    deadline = time.monotonic() + timeout
+    sent: dict[str, list[tuple[float, Any]]] = {}
+    while True:
+        now = time.monotonic()
+        for path in paths:
+            copies = sent.get(path, [])
+            answered = any(f.done() for _, f in copies)
+            late = again and copies and not answered and now - copies[-1][0] >= resend
+            if (not copies or late) and clients[path].services_are_ready():
+                sent.setdefault(path, []).append((now, request(clients[path], path)))
+        done = {path: next((f for _, f in copies if f.done()), copies[-1][1])
+                for path, copies in sent.items()}
+        if now >= deadline or (len(done) == len(paths)
+                               and all(f.done() for f in done.values())):
+            for path, copies in sent.items():
+                for _, future in copies:
+                    if future is not done[path]:
+                        future.cancel()  # the client forgets it, answered or not
+            return done
+        time.sleep(POLL_S)

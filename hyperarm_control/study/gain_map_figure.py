@@ -265,9 +265,10 @@ def gain_map_figure(gain_map: GainMap, title: str = '', caption: str = '',
         axis.set_ylabel('k2 [N m s/(rad m)]')
         axis.set_xlim(_edges(k1)[[0, -1]])
         axis.set_ylim(_edges(k2)[[0, -1]])
-    # The legend's long entries take three columns under two panels, one under one; the
-    # figure grows by the rows it needs, so that the panels keep their size.
-    columns = 3 if panels == 2 else 1
+    # The legend's long entries take three columns under two panels (two with the sampled
+    # arm's, longer still), one under one; the figure grows by the rows it needs, so that
+    # the panels keep their size.
+    columns = 1 if panels == 1 else 2 if arm is not None else 3
     legend_in = LEGEND_ROW_IN * -(-len(handles) // columns) + 0.15
     caption_in = 0.3 if caption else 0.0
     width, height = fig.get_size_inches()
