@@ -32,6 +32,9 @@ DEMO = ROOT / 'params' / 'gravity.yaml'
 RECORDER = 'hyperarm_control.ros.recorder_node'
 OWN_NODES = {'/' + PLAYER, '/probe', '/' + RECORDER_NODE}
 """Nodes of this test, whose parameter events a recorder of the replay also gets."""
+CALL_NODE_PREFIX = '/hyperarm_call_'
+"""``hyperarm call``'s node, which resumes the player: rclpy announces its use_sim_time on
+/parameter_events as it starts, and a recorder already matched to it records that."""
 
 
 @pytest.fixture(scope='module')
@@ -60,8 +63,10 @@ def bag_messages(bag: Path) -> tuple[dict[str, str], list]:
 def not_ours(message) -> bool:
     """Whether a message is the bag's, not a parameter event of a node of this test."""
     *_, topic, data = message
-    return topic != '/parameter_events' or \
-        deserialize_message(data, ParameterEvent).node not in OWN_NODES
+    if topic != '/parameter_events':
+        return True
+    node = deserialize_message(data, ParameterEvent).node
+    return node not in OWN_NODES and not node.startswith(CALL_NODE_PREFIX)
 
 
 def best_effort_topics(bag: Path) -> set[str]:

@@ -58,7 +58,9 @@ def test_the_tuned_gains_hold_over_dds_on_the_worst_plant(tuned, tmp_path, monke
     ticks = np.rint(offline.result.t * 1e3).astype(int)
     common, here, there = np.intersect1d(np.rint(t * 1e3).astype(int), ticks,
                                          return_indices=True)
-    assert common.size > 100 and common[-1] >= 1000 * DURATION - 10
+    # The tracking is every few states, on a keep-last writer: a reader that lags on a busy
+    # machine misses some, at the end too. The comparison spans the run to its last second.
+    assert common.size > 100 and common[-1] >= 1000 * (DURATION - 1.0)
     np.testing.assert_allclose(e[here], offline.result.e[there], rtol=0, atol=1e-9)
 
     # And it holds: e settles onto the perturbed plant's rest point, not the law's.

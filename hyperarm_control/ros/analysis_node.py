@@ -84,8 +84,11 @@ class AnalysisNode(Node):
             relative = topic.lstrip('/')  # so that it moves with a namespace
             writers = self.get_publishers_info_by_topic(self.resolve_topic_name(relative))
             if writers:
-                self.loop.subscribe(cls, relative, adapted_qos([w.qos_profile for w in writers]),
-                                    self._keeper(topic))
+                # Keep all, as the recorder does: a reliable writer (lockstep, or a player of
+                # a lockstep bag) waits for this node when it lags, rather than it losing
+                # states that its metrics need.
+                qos = adapted_qos([w.qos_profile for w in writers], keep_all=True)
+                self.loop.subscribe(cls, relative, qos, self._keeper(topic))
                 del self._unfollowed[topic]
 
     def _keeper(self, topic: str):
