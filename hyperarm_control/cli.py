@@ -94,8 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
         'Exit status 0 either way, unless --strict; "stable" says whether the full loop is.')
     _add_params(certify)
     certify.add_argument('--strict', action='store_true',
-                         help='exit status 1 when the full closed loop is not certified stable '
-                         '(for CI)')
+                         help='exit status 1, naming each reason, unless the full closed loop '
+                         'is certified stable, the simulated plant (plant.*) too, and the '
+                         "arm's sampled-data loop has the verdict stable (for CI; the JSON's "
+                         '"strict_failures" lists the reasons either way)')
     robust_command.add_uncertainty_arguments(certify)
 
     simulate = commands.add_parser(
@@ -328,6 +330,14 @@ def _print_summary(summary: dict) -> None:
     if summary['plant_overrides']:
         print(f'simulated plant differs from the arm of the law: {_overrides(summary)}; its '
               f'closed loop has abscissa {summary["plant_spectral_abscissa"]:+.4g} 1/s')
+    from hyperarm_control.law.metrics import limit_warning
+    if summary['at_limit_fraction'] is None:
+        from hyperarm_sim.physics.simulate import MAX_SAMPLES
+        print('the moment against the actuator limit: not judged, the run records only every '
+              f'n-th control period (a run of at most {MAX_SAMPLES} periods records them all)')
+    elif warning := limit_warning(summary['at_limit_fraction'],
+                                  summary['limit_switch_fraction']):
+        print(warning)
 
 
 def _overrides(data: dict) -> str:
@@ -528,6 +538,30 @@ def _view(args) -> int:
     return run_view(namespace, args.host, args.port, args.allow_set)
 
 
+def strict_failures(data: dict) -> list[str]:
+    """
+    Say why ``certify --strict`` fails, from its JSON: nothing when every verdict holds.
+
+    The loops that decide are the ones a digital controller meets: the law's arm in
+    continuous time, the simulated plant when plant.* differs from it, and the arm's
+    sampled-data loop, converged. The simulator's own sampled loop speaks for its grid and
+    dt, not for the arm, so it is reported but does not decide.
+    """
+    failures = []
+    if not data['stable']:
+        failures.append('the full closed loop is not certified stable (spectral abscissa '
+                        f'{data["spectral_abscissa"]:+.4g} 1/s)')
+    if data['plant_overrides'] and not data['plant_stable']:
+        failures.append('the simulated plant (plant.*) is unstable under this law (spectral '
+                        f'abscissa {data["plant_spectral_abscissa"]:+.4g} 1/s)')
+    arm = data['sampled_data']['arm']
+    if arm['verdict'] != 'stable':
+        value = 'n/a' if arm['abscissa'] is None else f'{arm["abscissa"]:+.4g} 1/s'
+        failures.append(f"the arm's sampled-data loop is {arm['verdict']} (abscissa {value}, "
+                        f'law held for {arm["control_period"]:g} s)')
+    return failures
+
+
 STUDIES = {'nyquist': nyquist_command, 'sweep': sweep_command, 'tune': robust_command}
 """The paper's analysis (hyperarm_control.study), by subcommand: each adds its parser."""
 
@@ -562,6 +596,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             report = robust_command.uncertainty_report(preset, args)
             if report is not None:
                 data['uncertainty'] = report
+            data['strict_failures'] = strict_failures(data)
             if args.json:
                 print(json.dumps(data))
             else:
@@ -613,7 +648,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                           'limit instead, which neither spectrum above describes')
                 if report is not None:
                     print('\n'.join(robust_command.uncertainty_lines(report)))
-            return 1 if args.strict and not data['stable'] else 0
+            if args.strict and data['strict_failures']:
+                for reason in data['strict_failures']:
+                    print(f'hyperarm certify: --strict: {reason}', file=sys.stderr)
+                return 1
+            return 0
         if args.command == 'view':
             return _view(args)
         if args.command == 'play':

@@ -8,6 +8,8 @@ import shutil
 import subprocess
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
 from hyperarm_control import cli_doc
 from hyperarm_control.cli import build_parser, main
 from hyperarm_control.law.closed_loop import run_closed_loop
@@ -19,7 +21,9 @@ from hyperarm_sim.errors import ParameterError
 from hyperarm_sim.physics.kinematics import backbone
 import numpy as np
 import pytest
-from test_bag import QOS, run_values, state, write_run
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from test_bag import QOS, run_values, state, T0, write_run
 
 CERTIFY_KEYS = {'spectral_abscissa', 'unstable_modes', 'error_dynamics', 'conditions',
                 'desired_equilibrium_residual', 'stable'}
@@ -250,6 +254,56 @@ def test_analyze_plots_add_the_shape_errors_the_latency_and_q_star(capsys, tmp_p
     assert not (tmp_path / 'quiet' / 'answer_latency.png').exists()
 
 
+def test_analyze_says_a_run_grew_diverged_and_chattered_at_the_limit(capsys, tmp_path):
+    """A lost run gets no settling time, and a warning for each thing that went wrong."""
+    limit = run_values()['tau_limit']
+    bag = BagWriter(tmp_path / 'lost')
+    bag.add_topic('/hyperarm/state', 'sensor_msgs/msg/JointState', QOS)
+    bag.add_topic('/hyperarm/tendon_moment', 'geometry_msgs/msg/WrenchStamped', QOS)
+    bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', QOS)
+    bag.add_parameters('/hyperarm_sim', run_values())
+    for k in range(1000):
+        msg = JointState(name=[f's_{i:03d}' for i in range(11)])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = k // 1000, (k % 1000) * 1_000_000
+        msg.position = [0.1 * np.exp(0.006 * k) * (1 + i) for i in range(11)]  # grows
+        msg.velocity = [0.0] * 11
+        moment = WrenchStamped()
+        moment.header.stamp = msg.header.stamp
+        # at the limit, switching sign every period, from the 200th on
+        moment.wrench.torque.z = (limit if k % 2 else -limit) if k >= 200 else 0.5
+        now = T0 + k * 1_000_000
+        bag.write('/hyperarm/state', serialize_message(msg), now, now, k + 1)
+        bag.write('/hyperarm/tendon_moment', serialize_message(moment), now + 1, now + 1, k + 1)
+    status = DiagnosticStatus(name='hyperarm_sim: loop', values=[
+        KeyValue(key='mode', value='free_run'), KeyValue(key='diverged', value='true')])
+    bag.write('/diagnostics', serialize_message(DiagnosticArray(status=[status])),
+              T0 + 10**9, T0 + 10**9)
+    bag.close()
+    code, out, _ = run_cli(capsys, 'analyze', str(tmp_path / 'lost'))
+    assert code == 0
+    assert 'settling time (2 %) n/a: not settled, e grows' in out
+    assert 'WARNING: the simulator reported that the arm diverged' in out
+    assert 'WARNING: no command in the bag answers a state' in out
+    assert 'at the actuator limit in 80.0% of its periods, and swung from near one limit to ' \
+        'the other in 80.0%: the loop chatters' in out
+    code, out, _ = run_cli(capsys, 'analyze', str(tmp_path / 'lost'), '--json')
+    data = json.loads(out)
+    assert data['simulator_diverged'] is True and data['unsettled'].startswith('e grows')
+    assert data['at_limit_fraction'] == 0.8
+    assert data['limit_switch_fraction'] == pytest.approx(799 / 999, rel=1e-12)
+
+
+def test_simulate_says_when_the_moment_chatters_at_the_limit(capsys):
+    """Remark 3's arm with EI +10 % and b = 0.08: unstable as simulated, held by the limit."""
+    plant = ('--set', 'plant.bending_stiffness=1.32', '--set', 'plant.damping=0.08')
+    code, out, _ = run_cli(capsys, 'simulate', 'describing_function', *plant, '--duration', '2')
+    assert code == 0 and 'bounded' in out and 'the loop chatters' in out
+    code, out, _ = run_cli(capsys, 'simulate', 'describing_function', '--duration', '2',
+                           '--json')
+    data = json.loads(out)
+    assert data['at_limit_fraction'] < 0.05 and data['limit_switch_fraction'] == 0.0
+
+
 def test_simulate_reports_divergence(capsys):
     code, out, _ = run_cli(capsys, 'simulate', 'paper_section4', '--duration', '30', '--json')
     data = json.loads(out)
@@ -401,6 +455,22 @@ def test_certify_strict_exits_1_only_when_the_loop_is_not_certified(capsys):
     assert code == 0 and 'UNSTABLE' in out
     code, out, _ = run_cli(capsys, 'certify', 'stable', '--strict', *small)
     assert code == 0 and 'STABLE' in out
+
+
+def test_certify_strict_fails_on_an_unstable_sampled_arm_and_names_each_reason(capsys):
+    """Remark 3's arm with EI +10 % and b = 0.08, held 1 ms: stable in continuous time only."""
+    plant = ('--set', 'plant.bending_stiffness=1.32', '--set', 'plant.damping=0.08')
+    code, out, err = run_cli(capsys, 'certify', 'describing_function', *plant, '--strict',
+                             '--json')
+    data = json.loads(out)
+    assert code == 1 and data['stable'] is True and data['plant_stable'] is True
+    assert data['sampled_data']['arm']['verdict'] == 'unstable'
+    assert data['strict_failures'] == [
+        "the arm's sampled-data loop is unstable (abscissa "
+        f"{data['sampled_data']['arm']['abscissa']:+.4g} 1/s, law held for 0.001 s)"]
+    assert err.strip() == f"hyperarm certify: --strict: {data['strict_failures'][0]}"
+    code, out, _ = run_cli(capsys, 'certify', 'describing_function', '--json')
+    assert code == 0 and json.loads(out)['strict_failures'] == []  # without --strict: 0
 
 
 def test_cli_md_is_what_the_generator_writes():

@@ -8,7 +8,7 @@ import re
 
 from hyperarm_control.law.closed_loop import run_closed_loop
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.metrics import settling_time, unsettled
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.records import figures
 from hyperarm_control.records.analyze import backbone_snapshots
@@ -77,10 +77,10 @@ def test_a_diverging_e_sampled_at_1_khz_or_100_hz_gets_no_settling_band_or_time(
 
 def test_an_e_that_keeps_swinging_or_is_not_finite_has_not_settled():
     t = np.arange(0.0, 10.0005, 1e-3)
-    assert 'leaves its 2 % band' in figures.unsettled(t, np.exp(-0.05 * t) * np.sin(6.0 * t))
-    assert figures.unsettled(t, np.where(t < 9.0, np.exp(-t), np.nan)) == 'e is not finite'
+    assert 'leaves its 2 % band' in unsettled(t, np.exp(-0.05 * t) * np.sin(6.0 * t))
+    assert unsettled(t, np.where(t < 9.0, np.exp(-t), np.nan)) == 'e is not finite'
     # Decaying with a late, small ripple: settled, as the band says.
-    assert figures.unsettled(t, np.exp(-2.0 * t) * np.cos(5.0 * t)) == ''
+    assert unsettled(t, np.exp(-2.0 * t) * np.cos(5.0 * t)) == ''
 
 
 def test_moment_figure_marks_the_limit_and_explains_the_moment_at_t_0(gravity_run):

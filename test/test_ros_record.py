@@ -49,7 +49,8 @@ TICKS = round(DURATION * 1000) + 1
 """The states of a lockstep run of DURATION at the presets' 1 ms control period."""
 PLAYBACK_SAME = ('states', 'final_e', 'settling_time_s', 'overshoot_percent', 'iae', 'ise',
                  'max_abs_tau', 'control_effort', 'decay_rate', 'lost_commands',
-                 'answered_states', 'watchdog_events', 'gravity_ratio')
+                 'answered_states', 'watchdog_events', 'simulator_diverged',
+                 'at_limit_fraction', 'limit_switch_fraction', 'gravity_ratio')
 
 
 @contextmanager

@@ -3,8 +3,10 @@
 """The offline closed loop: a preset's arm under its PD law, as ``hyperarm simulate`` runs it."""
 
 from dataclasses import dataclass
+import math
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.law.metrics import limit_counts, limit_metrics
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import (Certificate, certify, closed_loop_spectrum,
                                             Spectrum)
@@ -52,7 +54,22 @@ class ClosedLoopRun:
             'plant_overrides': plant_overrides(self.preset),
             'plant_spectral_abscissa': None if self.plant_spectrum is None
             else self.plant_spectrum.abscissa,
+            **self._limit_metrics(),
         }
+
+    def _limit_metrics(self) -> dict:
+        """
+        Judge the moment against the actuator limit, where every control period is recorded.
+
+        A longer run records every n-th period, and a moment that swings from one limit to
+        the other each period then looks constant: no figure is better than a wrong one.
+        """
+        r, period = self.result, self.preset.sim.control_period
+        every_period = r.t.size < 2 or abs((r.t[1] - r.t[0]) - period) <= 1e-9 * period
+        if not every_period:
+            return {'at_limit_fraction': None, 'limit_switch_fraction': None}
+        return limit_metrics(*limit_counts(r.tau, math.nan, self.preset.gains.tau_limit)[:2],
+                             r.tau.size)
 
 
 def plant_overrides(preset: Preset) -> dict:

@@ -7,6 +7,7 @@ from typing import Any
 
 from hyperarm_control.law.closed_loop import closed_loop_series
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
+from hyperarm_control.law.metrics import limit_warning, unsettled
 from hyperarm_control.law.stability import certify
 from hyperarm_control.records import figures
 from hyperarm_control.records.bag_reader import Bag, read_bag, STATE_TOPIC
@@ -30,6 +31,9 @@ def analyze_bag(path: Path, params: str | None = None) -> tuple[dict[str, Any], 
     bag = read_bag(Path(path), fields=ANALYSED_FIELDS)
     values = read_params_file(resolve_preset(params)) if params else None
     metrics = analyse(RunRecord.from_bag(bag, values))
+    # Why e has not settled ('' if it has): the settling time's band is centred on the last
+    # sample, so a run that grows settles by its rule at its end (the figure's rule too).
+    metrics['unsettled'] = unsettled(metrics['_series']['t'], metrics['_series']['e'])
     metrics['resent_states'] = resent_states(bag)
     metrics['bag'] = str(path)
     metrics['messages'] = bag.message_count
@@ -263,7 +267,8 @@ def report_lines(metrics: dict[str, Any]) -> list[str]:
         f'k2 {m["k2"]:g}',
         f'final e {num("final_e", "+.6g")} (certificate predicts '
         f'{num("predicted_final_e", "+.6g")}), settling time (2 %) '
-        f'{num("settling_time_s")} s, overshoot {num("overshoot_percent", ".3g")} %',
+        + (f'n/a: not settled, {m["unsettled"]}' if m.get('unsettled') else
+           f'{num("settling_time_s")} s') + f', overshoot {num("overshoot_percent", ".3g")} %',
         f'IAE {num("iae")}, ISE {num("ise")}, max |tau| {num("max_abs_tau")} N m, control '
         f'effort {num("control_effort")} N^2 m^2 s',
         f'decay rate {num("decay_rate")} 1/s fitted; certified: e-dynamics '
@@ -275,6 +280,15 @@ def report_lines(metrics: dict[str, Any]) -> list[str]:
         f'{m["watchdog_events"] if m["watchdog_events"] is not None else "n/a"}',
         f'gravity ratio ||h(q)||/||q|| {num("gravity_ratio")} against eta {num("eta")}',
     ]
+    if m.get('simulator_diverged'):
+        lines.append('WARNING: the simulator reported that the arm diverged, and stopped '
+                     'stepping: the metrics above describe a run that was lost')
+    if m['answered_states'] == 0:
+        lines.append('WARNING: no command in the bag answers a state: the loop never closed '
+                     '(was a controller running?), or its commands were not recorded')
+    warning = limit_warning(m.get('at_limit_fraction'), m.get('limit_switch_fraction'))
+    if warning:
+        lines.append(warning)
     for change in m['parameter_changes']:
         lines.append(f'parameter change at t = {change["t"]:.4g} s: {change["node"]} '
                      f'{change["name"]} = {change["value"]}')

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 import textwrap
 
-from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.metrics import SETTLING_BAND, settling_time, unsettled
 import matplotlib
 from matplotlib import colors
 from matplotlib.figure import Figure
@@ -22,12 +22,6 @@ import numpy as np
 
 MAX_SURFACE_ROWS = 150
 MAX_SURFACE_COLS = 60
-SETTLING_BAND = 0.02
-"""The band of the printed settling time (metrics.settling_time's default)."""
-LAST_STRETCH = 0.1
-"""Of the run's span: e must stay in its band over at least this last part of the run, and
-its swing there must not be its largest, to count as settled. The band is drawn about the
-last sample, so e that grows (or still swings) enters it in the last few samples anyway."""
 SYMLOG_ABOVE = 4.0 * np.pi
 """|q| [rad] past which the state surface goes symlog: two turns of the slope is no shape of
 an arm any more but a blow-up, whose growth a linear axis would flatten into a wall."""
@@ -162,34 +156,6 @@ def settling_band(t: np.ndarray, e: np.ndarray, band: float = SETTLING_BAND
     """
     deviation = np.abs(e - e[-1])
     return float(e[-1]), float(band * deviation.max()), settling_time(t, e, band)
-
-
-def unsettled(t: np.ndarray, e: np.ndarray, band: float = SETTLING_BAND) -> str:
-    """
-    Return why e(t) has not settled, or '' where it has.
-
-    The settling time's band is centred on the last sample, so a growing e settles by that
-    rule, in its last samples (e^(3t) at 1 kHz: at 2.99 s of 3 s). It is judged by growth
-    instead: e is not finite, or its swing (max - min) over the last :data:`LAST_STRETCH` of
-    the run is the largest of any such stretch, or e leaves its band within that last
-    stretch (still swinging, or cut short).
-    """
-    t, e = np.asarray(t, dtype=float), np.asarray(e, dtype=float)
-    if not np.all(np.isfinite(e)):
-        return 'e is not finite'
-    if t.size < 2:
-        return 'a single sample'
-    span = float(t[-1] - t[0])
-    stretches = int(round(1.0 / LAST_STRETCH))
-    which = np.minimum((stretches * (t - t[0]) / span).astype(int), stretches - 1)
-    swings = np.array([np.ptp(e[which == k]) if np.any(which == k) else 0.0
-                       for k in range(stretches)])
-    if swings[-1] > 0.0 and swings[-1] >= swings[:-1].max():
-        return f'e grows: its largest swing is in the last {LAST_STRETCH:.0%} of the run'
-    if settling_time(t, e, band) > (1.0 - LAST_STRETCH) * span:
-        return (f'e leaves its {band * 100:g} % band within the last {LAST_STRETCH:.0%} of '
-                'the run')
-    return ''
 
 
 def error_figure(t: np.ndarray, e: np.ndarray, predicted_final: float | None = None,

@@ -16,7 +16,7 @@ import math
 from typing import Any, Callable
 
 from hyperarm_control.law.controller_step import gravity_ratio
-from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.metrics import limit_counts, limit_metrics, settling_time
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify
@@ -253,6 +253,8 @@ def analyse(record: RunRecord) -> dict[str, Any]:
         'rejected_states': int(record.rejected_states),
         'watchdog_events': int(record.sim_loop['watchdog_events'])
         if 'watchdog_events' in record.sim_loop else None,
+        'simulator_diverged': simulator_diverged(record.sim_loop),
+        **limit_metrics(*limit_counts(tau, math.nan, preset.gains.tau_limit)[:2], tau.size),
         'gravity_ratio': _gravity_ratio(preset, q),
         'eta': float(eta),
         'parameter_changes': [c.__dict__ for c in changes],
@@ -262,6 +264,11 @@ def analyse(record: RunRecord) -> dict[str, Any]:
                           'tau': tau, 'latency_ms': latency_ms,
                           'preset': preset, 'certificate': certificate, 'changes': changes}
     return metrics
+
+
+def simulator_diverged(sim_loop: dict[str, str]) -> bool | None:
+    """Whether the simulator's last loop status said the arm diverged; None without one."""
+    return sim_loop['diverged'] == 'true' if 'diverged' in sim_loop else None
 
 
 def last_offered_copy(q: np.ndarray, v: np.ndarray) -> int:

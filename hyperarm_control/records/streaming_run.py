@@ -62,7 +62,7 @@ import math
 from typing import Any, Callable
 
 from hyperarm_control.law.controller_step import gravity_ratio
-from hyperarm_control.law.metrics import settling_time
+from hyperarm_control.law.metrics import limit_counts, limit_metrics, settling_time
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify
@@ -73,7 +73,7 @@ from hyperarm_control.records.run_analysis import (AnalysisError, DECAY_WINDOW, 
                                                    latency_metrics, law_segments,
                                                    MIN_DECAY_POINTS, overshoot_percent,
                                                    parameter_event_changes, ParameterChange,
-                                                   public, sim_loop_values)
+                                                   public, sim_loop_values, simulator_diverged)
 from hyperarm_sim.config.params import coerce
 from hyperarm_sim.errors import ParameterError
 import numpy as np
@@ -436,6 +436,8 @@ class _Run:
         self.latency = LatencyHistogram()
         # applied moments
         self.moments = 0
+        self.at_limit = self.limit_switches = 0
+        self.last_tau = math.nan
         self.max_abs_tau = 0.0
         self.effort = _Sum()
         self.last_tm = self.last_tau2 = math.nan
@@ -609,6 +611,10 @@ class _Run:
         tau = np.asarray(tau, dtype=float)
         tau2 = tau ** 2
         self.max_abs_tau = max(self.max_abs_tau, float(np.abs(tau).max()))
+        at_limit, switches, self.last_tau = limit_counts(tau, self.last_tau,
+                                                         self.preset.gains.tau_limit)
+        self.at_limit += at_limit
+        self.limit_switches += switches
         if self.moments:
             tm = np.concatenate(([self.last_tm], tm))
             tau2 = np.concatenate(([self.last_tau2], tau2))
@@ -658,6 +664,8 @@ class _Run:
             'rejected_states': self.rejected,
             'watchdog_events': int(self.sim_loop['watchdog_events'])
             if 'watchdog_events' in self.sim_loop else None,
+            'simulator_diverged': simulator_diverged(self.sim_loop),
+            **limit_metrics(self.at_limit, self.limit_switches, self.moments),
             'gravity_ratio': self.ratios.largest(gravity_rows(n)),
             'eta': float(preset.model.gravity.eta),
             'parameter_changes': [c.__dict__ for c in changes],
