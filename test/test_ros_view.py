@@ -18,7 +18,6 @@ import struct
 import subprocess
 import time
 
-from hyperarm_control.ros.view_parameters import SERVICE_TIMEOUT_S
 from hyperarm_control.view import channels
 from hyperarm_control.view.process import start_view, stop_view
 from hyperarm_sim.interface import (BACKBONE, BASE_FRAME, CONTROLLER_NODE, DIAGNOSTICS,
@@ -261,44 +260,3 @@ def test_a_set_over_dds_reaches_the_subscribed_client(arm):
     client.until(lambda: any(m.get('id') is None and any(
         q['name'] == K1 and q['value'] == 30.0 for q in m['parameters'])
         for m in client.parameter_values), 10, 'the update from /parameter_events')
-
-
-def test_a_node_that_is_not_there_costs_a_request_one_deadline(tmp_path):
-    """
-    With the simulator not running, a set waits SERVICE_TIMEOUT_S once, not once per node.
-
-    A set of k1 and of a simulator parameter waits that long for the simulator's services,
-    and reads the values back from the controller alone: it does not wait for them again.
-    """
-    domain = new_domain()
-    log = tmp_path / 'view.log'
-    view = start_view(ros_env(domain), log, port=0, allow_set=True)
-    try:
-        with node_process(domain, CONTROLLER, PRESET), ExitStack() as stack:
-            client = connected(stack, log, view)
-            controller = {name for name, (path, _) in channels.ParameterMap('/').targets.items()
-                          if path == f'/{CONTROLLER_NODE}'}
-            deadline = time.monotonic() + 60
-            got: dict = {}
-            while set(got) != controller:  # until the view has discovered the controller
-                assert not set(got) - controller and time.monotonic() < deadline, got
-                request = f'get {time.monotonic()}'
-                client.send('getParameters', parameterNames=[], id=request)
-                got = client.answer(request)
-            stale = f'/{SIM_NODE}.stale_commands'
-            asked = time.monotonic()
-            client.send('setParameters', parameters=[{'name': K1, 'value': 25},
-                                                     {'name': stale, 'value': 'pause'}],
-                        id='both')
-            answer = client.answer('both')
-            waited = time.monotonic() - asked
-            assert answer[K1]['value'] == 25.0 and stale not in answer
-            refusal = [s for s in client.statuses if s['id'] == channels.status_id(stale)][-1]
-            assert f'/{SIM_NODE} did not answer within {SERVICE_TIMEOUT_S:g} s' \
-                in refusal['message'], refusal
-            assert SERVICE_TIMEOUT_S <= waited < 2 * SERVICE_TIMEOUT_S
-    except BaseException:
-        print(f'--- view log ---\n{log.read_text()[-4000:]}')
-        raise
-    finally:
-        assert stop_view(view) == 0, log.read_text()[-3000:]

@@ -5,7 +5,8 @@ How the view asks the nodes' parameter services: one deadline, a late get sent a
 
 The clients here stand for AsyncParameterClient (its ``services_are_ready`` and a request
 that returns rclpy's own Future): they decide which request is answered, which a real
-service cannot be made to do on cue. test_ros_view.py runs the same code against real nodes.
+service cannot be made to do on cue. test_ros_view.py runs the same code against real nodes
+(each reached at once there: the deadline and the resend are this file's to test).
 """
 
 import threading
