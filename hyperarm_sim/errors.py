@@ -13,11 +13,18 @@ class ParameterError(ValueError):
     """A parameter breaks a rule; the message names the parameter and the rule."""
 
     def __init__(self, name: str, rule: str, value: object = None) -> None:
-        got = '' if value is None else f' (got {value!r})'
+        got = '' if value is None else f' (got {_shown(value)})'
         super().__init__(f'{name}: {rule}{got}')
         self.name = name
         self.rule = rule
         self.value = value
+
+
+def _shown(value: object) -> str:
+    """Show a value as the user wrote it: an array as a list, not as array('q', [...])."""
+    if hasattr(value, 'tolist') and not isinstance(value, (str, bytes)):
+        value = value.tolist()
+    return repr(value)
 
 
 def require_finite(name: str, value: float) -> float:

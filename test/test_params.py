@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """One typed configuration: the dataclasses define every parameter, the rest is generated."""
 
+from array import array
 from dataclasses import dataclass, fields, replace
 import math
 from pathlib import Path
@@ -163,11 +164,16 @@ def test_the_dataclass_rules_raise_with_the_parameters_name():
          'wait_for_subscribers: must be an integer (got 1.5)'),
         (lambda: NodeSettings(tracking_every=0), 'tracking_every: must be >= 1 (got 0)'),
         (lambda: coerce('tracking_every', -3), 'tracking_every: must be >= 1 (got -3)'),
+        # an integer array parameter, as rclpy gives one from `param set ... k1 [1,2]`
+        (lambda: coerce('k1', array('q', [1, 2])), None),
     ]
     for build, message in cases:
         with pytest.raises(ParameterError) as err:
             build()
-        assert str(err.value) == message
+        if message is None:  # shown as written, not as array('q', [1, 2])
+            assert str(err.value).endswith('(got [1, 2])'), err.value
+        else:
+            assert str(err.value) == message
 
 
 def test_the_actuator_limit_is_finite_and_positive_everywhere():

@@ -110,7 +110,7 @@ def test_a_refused_set_prints_the_nodes_reason_and_exits_1(graph, capsys, monkey
     code, out, err = param(graph, capsys, monkeypatch, 'set', '/hyperarm_controller', 'k1', '0')
     assert code == 1 and out == '' and len(err.splitlines()) == 1
     assert err.startswith('hyperarm param: error: /hyperarm_controller refused k1 = 0.0: ')
-    assert 'k1_positive k1 > 0: margin +0' in err
+    assert 'k1_positive k1 > 0: margin +0 (must be > 0)' in err
     assert graph.own_get('/hyperarm_controller', 'k1').double_value == before
     code, _, err = param(graph, capsys, monkeypatch, 'set', '/hyperarm_controller',
                          'arm.length', '2')

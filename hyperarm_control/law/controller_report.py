@@ -27,7 +27,9 @@ Report = tuple[str, str, dict[str, Any]]
 
 def gate_failures(model: ArmModel, law: PDLaw) -> list[str]:
     """List each broken live gain condition, with its equation and margin."""
+    # A margin of 0 breaks a strict inequality: say so, or "+0" reads as if it held.
     return [f'{c.name} {c.equation}: margin {c.margin:+.6g}'
+            + (' (must be > 0)' if c.margin >= 0.0 else '')
             for c in live_gain_conditions(model, law) if not c.holds]
 
 

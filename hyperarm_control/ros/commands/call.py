@@ -54,7 +54,10 @@ def _request(kind, value: str | None):
         if value is not None:
             raise CommandError(f'a std_srvs/srv/Trigger takes no value (got {value!r})', 2)
         return Trigger.Request()
-    if value is None or value.lower() not in BOOLEANS:
+    if value is None:
+        raise CommandError('a std_srvs/srv/SetBool takes true or false: give one after the '
+                           'service name', 2)
+    if value.lower() not in BOOLEANS:
         raise CommandError(f'a std_srvs/srv/SetBool takes true or false (got {value!r})', 2)
     return SetBool.Request(data=BOOLEANS[value.lower()])
 
