@@ -680,8 +680,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except OSError as err:
-        print(f'hyperarm {args.command}: error: {err.filename or ""}: {err.strerror}',
-              file=sys.stderr)
+        where = f'{err.filename}: ' if err.filename else ''
+        print(f'hyperarm {args.command}: error: {where}{err.strerror or err}', file=sys.stderr)
         return 1
     except ComputationError as err:  # a numerical self-check failed: a bug, said in a line
         print(f'hyperarm {args.command}: internal error: {err}', file=sys.stderr)
