@@ -11,6 +11,7 @@ are not there by then is left out. A set waits as long for the nodes it sets (on
 not there is refused), then reads the values back with a get.
 """
 
+import threading
 import time
 from typing import Any, Mapping
 
@@ -29,8 +30,8 @@ SERVICE_TIMEOUT_S = 2.0
 """How long a get or set from Foxglove waits for the nodes' services and answers."""
 RESEND_S = 0.5
 """A get not answered in this long is sent again (within SERVICE_TIMEOUT_S)."""
-POLL_S = 0.01
-"""How often a request looks for the nodes' services and answers."""
+POLL_S = 0.05
+"""How often a request looks for the nodes' services (an answer wakes it at once)."""
 
 
 class ViewParameters(ServerListener):
@@ -162,6 +163,7 @@ def ask_nodes(clients: Mapping[str, AsyncParameterClient], paths: set[str], requ
     """
     deadline = time.monotonic() + timeout
     sent: dict[str, list[tuple[float, Any]]] = {}
+    answer = threading.Event()  # set by the executor's thread as an answer comes
     while True:
         now = time.monotonic()
         for path in paths:
@@ -169,7 +171,9 @@ def ask_nodes(clients: Mapping[str, AsyncParameterClient], paths: set[str], requ
             answered = any(f.done() for _, f in copies)
             late = again and copies and not answered and now - copies[-1][0] >= resend
             if (not copies or late) and clients[path].services_are_ready():
-                sent.setdefault(path, []).append((now, request(clients[path], path)))
+                future = request(clients[path], path)
+                future.add_done_callback(lambda _: answer.set())
+                sent.setdefault(path, []).append((now, future))
         done = {path: next((f for _, f in copies if f.done()), copies[-1][1])
                 for path, copies in sent.items()}
         if now >= deadline or (len(done) == len(paths)
@@ -179,4 +183,6 @@ def ask_nodes(clients: Mapping[str, AsyncParameterClient], paths: set[str], requ
                     if future is not done[path]:
                         future.cancel()  # the client forgets it, answered or not
             return done
-        time.sleep(POLL_S)
+        # Services that are not there yet have no event to wait on: look again in POLL_S.
+        answer.wait(min(POLL_S, max(deadline - now, 0.0)))
+        answer.clear()
