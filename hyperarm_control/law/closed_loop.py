@@ -3,10 +3,9 @@
 """The offline closed loop: a preset's arm under its PD law, as ``hyperarm simulate`` runs it."""
 
 from dataclasses import dataclass
-import math
 
 from hyperarm_control.law.lyapunov import error_acceleration, lyapunov
-from hyperarm_control.law.metrics import limit_counts, limit_metrics
+from hyperarm_control.law.metrics import series_limit_metrics
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import (Certificate, certify, closed_loop_spectrum,
                                             Spectrum)
@@ -68,8 +67,7 @@ class ClosedLoopRun:
         every_period = r.t.size < 2 or abs((r.t[1] - r.t[0]) - period) <= 1e-9 * period
         if not every_period:
             return {'at_limit_fraction': None, 'limit_switch_fraction': None}
-        return limit_metrics(*limit_counts(r.tau, math.nan, self.preset.gains.tau_limit)[:2],
-                             r.tau.size)
+        return series_limit_metrics(r.tau, self.preset.gains.tau_limit)
 
 
 def plant_overrides(preset: Preset) -> dict:

@@ -93,6 +93,13 @@ def limit_metrics(at_limit: int, swings: int, moments: int) -> dict[str, float]:
             'limit_switch_fraction': swings / (moments - 1) if moments > 1 else math.nan}
 
 
+def series_limit_metrics(tau: np.ndarray, limit: float) -> dict[str, float]:
+    """Return :func:`limit_metrics` of a whole series of applied moments."""
+    tau = np.asarray(tau, dtype=float)
+    at_limit, swings, _ = limit_counts(tau, math.nan, limit)
+    return limit_metrics(at_limit, swings, tau.size)
+
+
 def limit_warning(at_limit_fraction: float, limit_switch_fraction: float) -> str:
     """Return a warning when the moment was at the actuator limit ('' when it never was)."""
     if not at_limit_fraction or at_limit_fraction != at_limit_fraction:

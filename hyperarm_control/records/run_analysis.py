@@ -16,7 +16,7 @@ import math
 from typing import Any, Callable
 
 from hyperarm_control.law.controller_step import gravity_ratio
-from hyperarm_control.law.metrics import limit_counts, limit_metrics, settling_time
+from hyperarm_control.law.metrics import series_limit_metrics, settling_time
 from hyperarm_control.law.pd_law import PDLaw
 from hyperarm_control.law.presets import Preset
 from hyperarm_control.law.stability import certify
@@ -254,7 +254,7 @@ def analyse(record: RunRecord) -> dict[str, Any]:
         'watchdog_events': int(record.sim_loop['watchdog_events'])
         if 'watchdog_events' in record.sim_loop else None,
         'simulator_diverged': simulator_diverged(record.sim_loop),
-        **limit_metrics(*limit_counts(tau, math.nan, preset.gains.tau_limit)[:2], tau.size),
+        **series_limit_metrics(tau, preset.gains.tau_limit),
         'gravity_ratio': _gravity_ratio(preset, q),
         'eta': float(eta),
         'parameter_changes': [c.__dict__ for c in changes],
