@@ -244,9 +244,11 @@ def test_a_live_k1_change_is_found_marked_and_compared(lockstep_bag, tmp_path):
     change, = report['parameter_changes']
     assert (change['node'], change['name'], change['value']) == \
         ('/hyperarm_controller', 'k1', 30.0)
-    # On the run's own time axis: set once t = 1 s was seen, and a lockstep run outruns
-    # the parameter service by up to a few hundred periods on a loaded machine.
-    assert 1.0 <= change['t'] < DURATION
+    # On the run's own time axis, mid-run: set once the probe saw t = 1 s, and a lockstep run
+    # outruns the parameter service by up to a few hundred periods on a loaded machine. t
+    # maps the recorder's receive time of the event onto its receive times of the states, on
+    # other readers: a recorder that lags puts it just before 1 s (0.9999994 in one run).
+    assert 0.5 < change['t'] < DURATION
     assert report['compare']['parameter_changes'] == []
     assert report['final_e'] != pytest.approx(report['compare']['final_e'], rel=1e-6)
     for name in ('compare_error.png', 'error_changes.png', 'state_surface.png', 'error.png',
